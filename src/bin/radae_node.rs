@@ -17,12 +17,11 @@
 //! next move: `paused`, `selection.mu1` and `selection.mu2` (eq. 5's thresholds; a pair with
 //! mu1 above mu2 or outside [0, 1] is refused). The others are read at start.
 
-use radae_nav::action::Action;
 use radae_nav::learn::model::Model;
 use radae_nav::learn::{checkpoint, Adaptation, Learner, TrainReport};
 use radae_nav::nav::episode::{EpisodeLoop, Next, Phase};
 use radae_nav::nav::metrics::{windows, WINDOW};
-use radae_nav::nav::select::{SelectionConfig, SelectionRule};
+use radae_nav::nav::select::SelectionConfig;
 use radae_nav::nav::{EpisodeRecord, NavConfig, Navigator};
 use radae_nav::preprocess::{preprocess, PixelFormat};
 use radae_nav::ros::msg::radae_nav::{
@@ -60,16 +59,6 @@ struct Awaiting {
     episode: u32,
     mv: u8,
     bumped: bool,
-}
-
-fn rule_code(r: SelectionRule) -> u8 {
-    match r {
-        SelectionRule::RandomAll => NavAction::RULE_RANDOM_ALL,
-        SelectionRule::Single => NavAction::RULE_SINGLE,
-        SelectionRule::RandomConfident => NavAction::RULE_RANDOM_CONFIDENT,
-        SelectionRule::LeastConfident => NavAction::RULE_LEAST_CONFIDENT,
-        SelectionRule::First => NavAction::RULE_FIRST,
-    }
 }
 
 fn adaptation(a: Option<Adaptation>) -> (&'static str, i32) {
@@ -254,15 +243,9 @@ fn run() -> Result<(), RosError> {
                     let t0 = Instant::now();
                     let d = st.ep.decide(Some(&st.model), imgs);
                     st.predict_ms = t0.elapsed().as_secs_f64() * 1e3;
-                    let (action, probs, rule) = (d.action, d.probs, d.rule);
-                    let mv = action.index() as u8;
-                    actions.publish(NavAction {
-                        header: convert::header(node.now(), "base_link"),
-                        episode,
-                        r#move: mv,
-                        rule: rule_code(rule),
-                        probabilities: probs,
-                    })?;
+                    let msg = radae_nav::ros::nav::nav_action(node.now(), episode, d);
+                    let mv = msg.r#move;
+                    actions.publish(msg)?;
                     st.awaiting = Some(Awaiting {
                         episode,
                         mv,
@@ -421,34 +404,23 @@ fn episode_result(
     train_ms: f64,
     episodes_pub: &Publisher<EpisodeResult>,
 ) -> Result<(), RosError> {
-    let p = rec.p_taken();
-    // Moves chosen without probabilities (the first, random draws) weigh 1 in L_W.
-    let p = if p.is_nan() { 1.0 } else { p };
     st.bumps.push(rec.bumped);
-    st.p_taken.push(p);
+    st.p_taken.push(radae_nav::ros::nav::bump_weight(rec));
     let w = windows(&st.bumps, &st.p_taken, WINDOW);
-    let (l_nw, l_w) = w
-        .last()
-        .map_or((f32::NAN, f32::NAN), |w| (w.l_nw as f32, w.l_w as f32));
-    let a: Action = rec.action;
     node.info(format!(
         "episode {}: {} {} (p = {:?})",
         rec.index,
-        a.letter(),
+        rec.action.letter(),
         if rec.bumped { "bumped" } else { "ok" },
         rec.probs
     ));
-    episodes_pub.publish(EpisodeResult {
-        header: convert::header(node.now(), "base_link"),
-        episode: rec.index as u32,
-        r#move: a.index() as u8,
-        collided: rec.bumped,
-        weighted_bump: if rec.bumped { p } else { 0.0 },
-        l_nw,
-        l_w,
-        train_ms: train_ms as f32,
-        predict_ms: st.predict_ms as f32,
-    })
+    episodes_pub.publish(radae_nav::ros::nav::episode_result(
+        node.now(),
+        rec,
+        w.last(),
+        train_ms,
+        st.predict_ms,
+    ))
 }
 
 fn publish_status(

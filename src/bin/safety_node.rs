@@ -174,67 +174,23 @@ fn run() -> Result<(), RosError> {
         }
         for ev in layer.take_events() {
             let (ep, mv) = current;
-            match ev {
-                SafetyEvent::MoveStarted { .. } => {}
-                SafetyEvent::MoveCompleted { .. } => {
-                    statuses.publish(status(&node, ep, mv, MoveStatus::STATUS_COMPLETED, ""))?
-                }
-                SafetyEvent::Bumped(b) => {
-                    bumps.publish(BumpEvent {
-                        header: convert::header(
-                            radae_nav::ros::msg::builtin_interfaces::Time::from_secs(b.stamp),
-                            "base_link",
-                        ),
-                        distance: b.distance as f32,
-                        bearing: b.bearing as f32,
-                        interrupted_move: mv,
-                    })?;
-                    node.info(format!(
-                        "bump in episode {ep}: {:.3} m at {:.2} rad",
-                        b.distance, b.bearing
-                    ));
-                    statuses.publish(status(&node, ep, mv, MoveStatus::STATUS_BUMPED, ""))?;
-                }
-                SafetyEvent::ReverseFinished { position_error, .. } => statuses.publish(status(
-                    &node,
-                    ep,
-                    mv,
-                    MoveStatus::STATUS_REVERSE_FINISHED,
-                    format!("{position_error:.3} m from the last safe pose"),
-                ))?,
-                SafetyEvent::ReverseFailed {
-                    reason,
-                    position_error,
-                    ..
-                } => statuses.publish(status(
-                    &node,
-                    ep,
-                    mv,
-                    MoveStatus::STATUS_REVERSE_FAILED,
-                    format!("{reason:?}, {position_error:.3} m from the last safe pose"),
-                ))?,
-                SafetyEvent::MoveTimedOut { .. } => statuses.publish(status(
-                    &node,
-                    ep,
-                    mv,
-                    MoveStatus::STATUS_ABORTED,
-                    "timed out",
-                ))?,
-                SafetyEvent::MoveCancelled { reason, .. } => statuses.publish(status(
-                    &node,
-                    ep,
-                    mv,
-                    MoveStatus::STATUS_ABORTED,
-                    format!("cancelled: {reason:?}"),
-                ))?,
-                SafetyEvent::WatchdogTripped { scan_age, odom_age } => {
-                    node.warn(format!(
-                        "watchdog: scan age {scan_age:?} s, odometry age {odom_age:?} s: holding still"
-                    ));
-                }
-                SafetyEvent::WatchdogCleared => {
-                    node.info("watchdog cleared");
-                }
+            match &ev {
+                SafetyEvent::Bumped(b) => node.info(format!(
+                    "bump in episode {ep}: {:.3} m at {:.2} rad",
+                    b.distance, b.bearing
+                )),
+                SafetyEvent::WatchdogTripped { scan_age, odom_age } => node.warn(format!(
+                    "watchdog: scan age {scan_age:?} s, odometry age {odom_age:?} s: holding still"
+                )),
+                SafetyEvent::WatchdogCleared => node.info("watchdog cleared"),
+                _ => {}
+            }
+            let msgs = radae_nav::ros::nav::event_messages(&ev, ep, mv, node.now());
+            if let Some(b) = msgs.bump {
+                bumps.publish(b)?;
+            }
+            if let Some(s) = msgs.status {
+                statuses.publish(s)?;
             }
         }
         // While stale, say so (once per trip) so that radae_node waits.

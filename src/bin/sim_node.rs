@@ -88,7 +88,8 @@ fn run() -> Result<(), RosError> {
         node.publisher::<diagnostic_msgs::DiagnosticArray>("/diagnostics", Qos::default())?;
 
     let stamp0 = Time::from_secs(sim.time());
-    let laser = sim.laser_pose();
+    // The mounts relative to the base, not the laser's pose in the world.
+    let laser = Pose2D::new(sim.config().laser.mount_x, 0.0, 0.0);
     let camera_mount = Pose2D::new(sim.config().camera.mount_x, 0.0, 0.0);
     tf_static.publish(tf2_msgs::TFMessage {
         transforms: vec![

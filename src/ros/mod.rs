@@ -4,6 +4,7 @@
 //!
 //! - [`msg`]: every message type, generated at build time from msg/ and msg_defs/.
 //! - [`convert`]: core types ([`crate::sensors`], [`crate::geometry`]) to and from messages.
+//! - [`nav`]: the package's own messages from the navigation loop's values.
 //! - [`Node`]: publishers, subscriptions, parameters, time and logging on either middleware;
 //!   [`LiveParams`]: parameters applied while the node runs.
 //! - [`args`]: choosing the middleware and reading ROS 2 `--ros-args`.
@@ -13,6 +14,7 @@ pub mod args;
 pub mod convert;
 mod live;
 pub mod msg;
+pub mod nav;
 mod node;
 mod ros1;
 mod ros2;

@@ -216,6 +216,16 @@ impl builtin_interfaces::Time {
         }
     }
 
+    /// A time from nanoseconds (exact, unlike [`Time::from_secs`] for large values).
+    ///
+    /// [`Time::from_secs`]: builtin_interfaces::Time::from_secs
+    pub fn from_nanos(ns: i64) -> Self {
+        builtin_interfaces::Time {
+            sec: ns.div_euclid(1_000_000_000) as i32,
+            nanosec: ns.rem_euclid(1_000_000_000) as u32,
+        }
+    }
+
     /// This time in seconds.
     pub fn as_secs(&self) -> f64 {
         f64::from(self.sec) + f64::from(self.nanosec) * 1e-9

@@ -1,0 +1,221 @@
+//! The package's own messages (msg/) built from the navigation loop's values: the one place
+//! that says which MoveStatus a safety event is, or what a NavAction carries. `safety_node`,
+//! `radae_node` and the experiment's recording ([`crate::experiment::recording`]) all use
+//! these, so a bag of an in-process run reads like a bag of the nodes.
+//!
+//! ```
+//! use radae_nav::ros::msg::builtin_interfaces::Time;
+//! use radae_nav::ros::msg::radae_nav::MoveStatus;
+//! use radae_nav::ros::nav::event_messages;
+//! use radae_nav::safety::SafetyEvent;
+//! use radae_nav::geometry::Pose2D;
+//! use radae_nav::Action;
+//!
+//! let ev = SafetyEvent::MoveCompleted { action: Action::Left, pose: Pose2D::new(1.0, 0.0, 0.0) };
+//! let m = event_messages(&ev, 7, 0, Time::from_secs(2.5));
+//! let st = m.status.unwrap();
+//! assert_eq!((st.episode, st.status), (7, MoveStatus::STATUS_COMPLETED));
+//! assert!(m.bump.is_none());
+//! ```
+
+use super::convert::header;
+use super::msg::builtin_interfaces::Time;
+use super::msg::radae_nav::{BumpEvent, EpisodeResult, MoveStatus, NavAction};
+use crate::nav::metrics::WindowMetrics;
+use crate::nav::select::SelectionRule;
+use crate::nav::{Decision, EpisodeRecord};
+use crate::safety::SafetyEvent;
+
+/// The frame the package's own messages are stamped in.
+pub const BASE_FRAME: &str = "base_link";
+
+/// NavAction's `rule` code of an eq. 5 branch.
+pub fn rule_code(r: SelectionRule) -> u8 {
+    match r {
+        SelectionRule::RandomAll => NavAction::RULE_RANDOM_ALL,
+        SelectionRule::Single => NavAction::RULE_SINGLE,
+        SelectionRule::RandomConfident => NavAction::RULE_RANDOM_CONFIDENT,
+        SelectionRule::LeastConfident => NavAction::RULE_LEAST_CONFIDENT,
+        SelectionRule::First => NavAction::RULE_FIRST,
+    }
+}
+
+/// The NavAction announcing decision `d` of episode `episode`.
+pub fn nav_action(stamp: Time, episode: u32, d: &Decision) -> NavAction {
+    NavAction {
+        header: header(stamp, BASE_FRAME),
+        episode,
+        r#move: d.action.index() as u8,
+        rule: rule_code(d.rule),
+        probabilities: d.probs,
+    }
+}
+
+/// What safety_node publishes for one safety event.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct EventMessages {
+    /// On `radae/bump`, before the status (a bump stops the move).
+    pub bump: Option<BumpEvent>,
+    /// On `radae/move_status`.
+    pub status: Option<MoveStatus>,
+}
+
+/// The messages of safety event `ev` during move `mv` (MOVE_*) of `episode`, stamped
+/// `stamp`; the bump keeps its own scan stamp. Events radae_node need not hear (a move
+/// started, the watchdog) give none.
+pub fn event_messages(ev: &SafetyEvent, episode: u32, mv: u8, stamp: Time) -> EventMessages {
+    let status = |code: u8, detail: String| MoveStatus {
+        header: header(stamp, BASE_FRAME),
+        episode,
+        r#move: mv,
+        status: code,
+        detail,
+    };
+    match ev {
+        SafetyEvent::MoveCompleted { .. } => EventMessages {
+            bump: None,
+            status: Some(status(MoveStatus::STATUS_COMPLETED, String::new())),
+        },
+        SafetyEvent::Bumped(b) => EventMessages {
+            bump: Some(BumpEvent {
+                header: header(Time::from_secs(b.stamp), BASE_FRAME),
+                distance: b.distance as f32,
+                bearing: b.bearing as f32,
+                interrupted_move: mv,
+            }),
+            status: Some(status(MoveStatus::STATUS_BUMPED, String::new())),
+        },
+        SafetyEvent::ReverseFinished { position_error, .. } => EventMessages {
+            bump: None,
+            status: Some(status(
+                MoveStatus::STATUS_REVERSE_FINISHED,
+                format!("{position_error:.3} m from the last safe pose"),
+            )),
+        },
+        SafetyEvent::ReverseFailed {
+            reason,
+            position_error,
+            ..
+        } => EventMessages {
+            bump: None,
+            status: Some(status(
+                MoveStatus::STATUS_REVERSE_FAILED,
+                format!("{reason:?}, {position_error:.3} m from the last safe pose"),
+            )),
+        },
+        SafetyEvent::MoveTimedOut { .. } => EventMessages {
+            bump: None,
+            status: Some(status(MoveStatus::STATUS_ABORTED, "timed out".into())),
+        },
+        SafetyEvent::MoveCancelled { reason, .. } => EventMessages {
+            bump: None,
+            status: Some(status(
+                MoveStatus::STATUS_ABORTED,
+                format!("cancelled: {reason:?}"),
+            )),
+        },
+        SafetyEvent::MoveStarted { .. }
+        | SafetyEvent::WatchdogTripped { .. }
+        | SafetyEvent::WatchdogCleared => EventMessages::default(),
+    }
+}
+
+/// L_W's weight of an episode's bump: p_k of the move taken, 1 for a move chosen without
+/// probabilities (the first move, a reference policy's draw).
+pub fn bump_weight(rec: &EpisodeRecord) -> f32 {
+    let p = rec.p_taken();
+    if p.is_nan() {
+        1.0
+    } else {
+        p
+    }
+}
+
+/// The EpisodeResult of `rec`: its outcome, its weight in L_W, and the last complete
+/// window's L_NW and L_W (NaN before the first window closes).
+pub fn episode_result(
+    stamp: Time,
+    rec: &EpisodeRecord,
+    last_window: Option<&WindowMetrics>,
+    train_ms: f64,
+    predict_ms: f64,
+) -> EpisodeResult {
+    let (l_nw, l_w) = last_window.map_or((f32::NAN, f32::NAN), |w| (w.l_nw as f32, w.l_w as f32));
+    EpisodeResult {
+        header: header(stamp, BASE_FRAME),
+        episode: rec.index as u32,
+        r#move: rec.action.index() as u8,
+        collided: rec.bumped,
+        weighted_bump: if rec.bumped { bump_weight(rec) } else { 0.0 },
+        l_nw,
+        l_w,
+        train_ms: train_ms as f32,
+        predict_ms: predict_ms as f32,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::action::Action;
+    use crate::geometry::Pose2D;
+    use crate::safety::BumpEvent as Bump;
+
+    #[test]
+    fn a_bump_gives_the_event_then_the_status() {
+        let ev = SafetyEvent::Bumped(Bump {
+            stamp: 3.25,
+            distance: 0.2,
+            bearing: -0.1,
+            interrupted: Action::Right,
+            motion: crate::safety::Motion::Forward,
+        });
+        let m = event_messages(&ev, 4, NavAction::MOVE_RIGHT, Time::from_secs(3.5));
+        let b = m.bump.unwrap();
+        assert_eq!(b.header.stamp, Time::from_secs(3.25), "the scan's stamp");
+        assert_eq!(b.interrupted_move, NavAction::MOVE_RIGHT);
+        assert!((b.distance - 0.2).abs() < 1e-6);
+        let s = m.status.unwrap();
+        assert_eq!((s.episode, s.status), (4, MoveStatus::STATUS_BUMPED));
+        let none = event_messages(
+            &SafetyEvent::MoveStarted {
+                action: Action::Straight,
+                start: Pose2D::new(0.0, 0.0, 0.0),
+            },
+            4,
+            1,
+            Time::from_secs(1.0),
+        );
+        assert_eq!(none, EventMessages::default());
+    }
+
+    #[test]
+    fn episode_results_weigh_bumps_by_p_taken() {
+        let rec = EpisodeRecord {
+            index: 30,
+            action: Action::Left,
+            probs: [0.6, 0.2, 0.1],
+            rule: SelectionRule::LeastConfident,
+            bumped: true,
+            report: None,
+        };
+        let w = WindowMetrics {
+            start: 0,
+            l_nw: 12.0,
+            l_w: 5.0,
+        };
+        let r = episode_result(Time::from_secs(1.0), &rec, Some(&w), 2.0, 0.5);
+        assert_eq!((r.episode, r.r#move, r.collided), (30, 0, true));
+        assert!((r.weighted_bump - 0.6).abs() < 1e-6);
+        assert_eq!((r.l_nw, r.l_w), (12.0, 5.0));
+        let first = EpisodeRecord {
+            probs: [f32::NAN; 3],
+            bumped: false,
+            ..rec
+        };
+        assert_eq!(bump_weight(&first), 1.0);
+        let r = episode_result(Time::from_secs(1.0), &first, None, 0.0, 0.0);
+        assert_eq!(r.weighted_bump, 0.0);
+        assert!(r.l_nw.is_nan());
+    }
+}
