@@ -171,9 +171,28 @@ struct ExperimentArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Record one run as a rosbag2 MCAP bag in OUT/bag_MODEL_seedSEED: camera, scan, odom,
+    /// tf, actions, move statuses, bumps and episode results (SEED: the first seed).
+    #[arg(long, value_name = "MODEL[:SEED]")]
+    record: Option<String>,
+    /// With --record: record only the first N episodes (about 2 MB per episode).
+    #[arg(long, value_name = "N", requires = "record")]
+    record_episodes: Option<usize>,
 }
 
 fn experiment(a: ExperimentArgs) -> Result<(), String> {
+    let record = match &a.record {
+        Some(r) => {
+            let mut r: radae_nav::experiment::config::RecordRun =
+                r.parse()
+                    .map_err(|e: radae_nav::experiment::config::ConfigError| {
+                        format!("--record {r}: {e}")
+                    })?;
+            r.episodes = a.record_episodes;
+            Some(r)
+        }
+        None => None,
+    };
     let cfg = ExperimentConfig {
         world: a.world,
         start: a.start,
@@ -184,8 +203,16 @@ fn experiment(a: ExperimentArgs) -> Result<(), String> {
         jobs: a
             .jobs
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        record,
     };
     let res = radae_nav::experiment::run(&cfg, &a.out, !a.quiet)?;
+    if let Some((model, seed)) = cfg.recorded_run() {
+        let r = cfg.record.as_ref().expect("a recorded run");
+        println!(
+            "recorded {model} seed {seed} in {}",
+            a.out.join(r.dir_name(seed)).display()
+        );
+    }
     print!("{}", radae_nav::experiment::results::table(&res));
     println!("wrote {}", a.out.display());
     Ok(())

@@ -94,6 +94,55 @@ pub enum ConfigError {
     /// World not found / unreadable.
     #[error("world {0}")]
     World(String),
+    /// `--record` names a run the experiment does not make, or is malformed.
+    #[error("--record {0}")]
+    BadRecord(String),
+}
+
+/// Which run to record as an MCAP bag (`--record MODEL[:SEED]`, see
+/// [`super::recording`]).
+///
+/// ```
+/// use radae_nav::experiment::config::{ModelKind, RecordRun};
+/// let r: RecordRun = "radae:3".parse().unwrap();
+/// assert_eq!((r.model, r.seed), (ModelKind::Radae, Some(3)));
+/// assert!("radae:x".parse::<RecordRun>().is_err());
+/// ```
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RecordRun {
+    /// The policy of the run.
+    pub model: ModelKind,
+    /// Its seed; `None`: the experiment's first seed.
+    pub seed: Option<u64>,
+    /// Record only this many episodes from the start (`None`: all).
+    pub episodes: Option<usize>,
+}
+
+impl FromStr for RecordRun {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let (m, seed) = match s.split_once(':') {
+            Some((m, seed)) => {
+                let seed = seed.trim().parse::<u64>().map_err(|_| {
+                    ConfigError::BadRecord(format!("{s:?}: the seed after ':' is not a number"))
+                })?;
+                (m, Some(seed))
+            }
+            None => (s, None),
+        };
+        Ok(RecordRun {
+            model: m.parse()?,
+            seed,
+            episodes: None,
+        })
+    }
+}
+
+impl RecordRun {
+    /// The bag's directory name: `bag_<model>_seed<seed>`.
+    pub fn dir_name(&self, seed: u64) -> String {
+        format!("bag_{}_seed{seed}", self.model.name())
+    }
 }
 
 /// The experiment's settings as given.
@@ -113,6 +162,8 @@ pub struct ExperimentConfig {
     pub seeds: Vec<u64>,
     /// Worker threads (runs are independent).
     pub jobs: usize,
+    /// The run to record as an MCAP bag, if any.
+    pub record: Option<RecordRun>,
 }
 
 impl Default for ExperimentConfig {
@@ -131,6 +182,7 @@ impl Default for ExperimentConfig {
             episodes: 500,
             seeds: vec![1, 2, 3, 4, 5],
             jobs: 2,
+            record: None,
         }
     }
 }
@@ -165,7 +217,31 @@ impl ExperimentConfig {
         if self.layers != 1 && self.layers != 3 {
             return Err(ConfigError::BadLayers(self.layers));
         }
+        if let Some(r) = &self.record {
+            if !self.models.contains(&r.model) {
+                return Err(ConfigError::BadRecord(format!(
+                    "{}: not among --models",
+                    r.model
+                )));
+            }
+            if let Some(seed) = r.seed.filter(|s| !self.seeds.contains(s)) {
+                return Err(ConfigError::BadRecord(format!(
+                    "seed {seed}: not among --seeds"
+                )));
+            }
+            if r.episodes == Some(0) {
+                return Err(ConfigError::BadRecord(
+                    "--record-episodes 0: nothing to record".into(),
+                ));
+            }
+        }
         Ok(())
+    }
+
+    /// The (model, seed) of the recorded run, if one is asked for.
+    pub fn recorded_run(&self) -> Option<(ModelKind, u64)> {
+        let r = self.record.as_ref()?;
+        Some((r.model, r.seed.or_else(|| self.seeds.first().copied())?))
     }
 }
 
@@ -191,5 +267,27 @@ mod tests {
         c.layers = 1;
         c.episodes = 10;
         assert_eq!(c.check_basic(), Err(ConfigError::TooFewEpisodes(10)));
+    }
+
+    #[test]
+    fn the_recorded_run_must_be_one_of_the_experiment() {
+        let mut c = ExperimentConfig {
+            models: vec![ModelKind::Radae, ModelKind::Lr],
+            seeds: vec![4, 5],
+            ..Default::default()
+        };
+        c.record = Some("lr".parse().unwrap());
+        assert!(c.check_basic().is_ok());
+        assert_eq!(c.recorded_run(), Some((ModelKind::Lr, 4)), "the first seed");
+        c.record = Some("lr:5".parse().unwrap());
+        assert_eq!(c.recorded_run(), Some((ModelKind::Lr, 5)));
+        c.record = Some("lr:6".parse().unwrap());
+        assert!(matches!(c.check_basic(), Err(ConfigError::BadRecord(m)) if m.contains("seed 6")));
+        c.record = Some("sdae:4".parse().unwrap());
+        assert!(matches!(c.check_basic(), Err(ConfigError::BadRecord(m)) if m.contains("sdae")));
+        assert_eq!(
+            "cnn:1".parse::<RecordRun>(),
+            Err(ConfigError::UnknownModel("cnn".into()))
+        );
     }
 }

@@ -9,6 +9,7 @@ use crate::action::Action;
 use crate::geometry::Pose2D;
 use crate::preprocess::Observation;
 use crate::safety::{SafetyEvent, SafetyLayer, ValidatedConfig};
+use crate::sensors::{LaserScan, Odometry, RgbFrame};
 use crate::sim::Simulator;
 
 /// Laser period: the control loop ticks once per scan (40 Hz, section 5).
@@ -33,6 +34,33 @@ pub struct MoveOutcome {
     pub pose: Pose2D,
 }
 
+/// The sensor data of a 10 Hz frame tick, as the nodes would have published it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameRecord {
+    /// The scan the safety layer was fed after the tick.
+    pub scan: LaserScan,
+    /// The odometry it was fed.
+    pub odometry: Odometry,
+    /// The 128x96 camera frame. When `learned` it is the frame whose preprocessing is the
+    /// observation the loop was given (same noise seed), else a frame from the camera
+    /// topic's own noise stream.
+    pub frame: RgbFrame,
+    /// Whether the frame was handed to the navigation loop.
+    pub learned: bool,
+}
+
+/// One tick of the run, kept when [`SimDriver::keep_ticks`] is on (ticks with neither a
+/// frame nor an event are not kept).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickRecord {
+    /// 40 Hz ticks since the driver started; sim time is `tick * TICK`.
+    pub tick: u64,
+    /// The frame tick's sensor data (every [`FRAME_EVERY`] ticks).
+    pub frame: Option<FrameRecord>,
+    /// The safety events read after this tick, after the frame.
+    pub events: Vec<SafetyEvent>,
+}
+
 /// The simulator and the safety layer, stepped together.
 #[derive(Debug, Clone)]
 pub struct SimDriver {
@@ -42,6 +70,10 @@ pub struct SimDriver {
     pub safety: SafetyLayer,
     ticks: u64,
     min_clearance: f64,
+    /// The last scan fed to the layer, kept only while ticks are kept.
+    last_scan: Option<LaserScan>,
+    /// Frame ticks since [`SimDriver::take_ticks`], when kept.
+    log: Option<Vec<TickRecord>>,
 }
 
 impl SimDriver {
@@ -52,9 +84,79 @@ impl SimDriver {
             safety: SafetyLayer::new(safety),
             ticks: 0,
             min_clearance: f64::INFINITY,
+            last_scan: None,
+            log: None,
         };
         d.sense();
         d
+    }
+
+    /// Keeps (`on`) a [`TickRecord`] of every tick with a frame or an event from now on,
+    /// for a recording, or stops keeping them. A frame the loop does not use is rendered
+    /// from the camera topic's own noise stream, so keeping ticks leaves the run unchanged.
+    pub fn keep_ticks(&mut self, on: bool) {
+        if on {
+            self.log.get_or_insert_with(Vec::new);
+            self.last_scan.get_or_insert_with(LaserScan::default);
+        } else {
+            self.log = None;
+            self.last_scan = None;
+        }
+    }
+
+    /// The frame ticks kept since the last call (empty when not kept).
+    pub fn take_ticks(&mut self) -> Vec<TickRecord> {
+        self.log.as_mut().map(std::mem::take).unwrap_or_default()
+    }
+
+    /// Sim time of the last tick, in nanoseconds: exact multiples of [`TICK`], for stamps.
+    pub fn time_ns(&self) -> u64 {
+        self.ticks * 25_000_000
+    }
+
+    /// The learning frame of a frame tick if the loop wants one (`learned`), and the
+    /// tick's record with `events` when ticks are kept.
+    fn frame(&mut self, learned: bool, events: Vec<SafetyEvent>) -> Option<Observation> {
+        let mut obs = None;
+        let mut frame = None;
+        if learned {
+            let seed = self.sim.next_observation_seed();
+            obs = Some(self.sim.render_observation_seeded(seed));
+            if self.log.is_some() {
+                frame = Some(self.sim.render_learning_rgb(seed));
+            }
+        }
+        if self.log.is_some() {
+            let frame = frame.unwrap_or_else(|| {
+                let (w, h) = (
+                    crate::preprocess::INPUT_WIDTH,
+                    crate::preprocess::RESIZED_HEIGHT,
+                );
+                self.sim.render_rgb(w, h)
+            });
+            let rec = FrameRecord {
+                scan: self.last_scan.clone().unwrap_or_default(),
+                odometry: self.sim.odometry(),
+                frame,
+                learned,
+            };
+            self.keep(Some(rec), events);
+        }
+        obs
+    }
+
+    /// Keeps a tick's record, when ticks are kept and it holds something.
+    fn keep(&mut self, frame: Option<FrameRecord>, events: Vec<SafetyEvent>) {
+        let tick = self.ticks;
+        if let Some(log) = self.log.as_mut() {
+            if frame.is_some() || !events.is_empty() {
+                log.push(TickRecord {
+                    tick,
+                    frame,
+                    events,
+                });
+            }
+        }
     }
 
     /// Feeds the current scan and odometry to the safety layer. A stop the scan asks
@@ -64,6 +166,9 @@ impl SimDriver {
         // A rejected scan is counted in the layer's diagnostics; nothing else to do here.
         let _ = self.safety.on_scan(&scan);
         self.safety.on_odometry(&self.sim.odometry());
+        if let Some(s) = self.last_scan.as_mut() {
+            *s = scan;
+        }
     }
 
     /// One 40 Hz control step: command from the safety layer, integrate, sense. Returns
@@ -89,7 +194,7 @@ impl SimDriver {
         let mut frames = Vec::with_capacity(n);
         while frames.len() < n {
             if self.tick() {
-                frames.push(self.sim.render_observation());
+                frames.extend(self.frame(true, Vec::new()));
             }
         }
         frames
@@ -123,11 +228,21 @@ impl SimDriver {
         let mut moving = true;
         loop {
             let frame_due = self.tick();
-            if moving && frame_due {
-                out.frames.push(self.sim.render_observation());
+            // The frame is taken before the tick's events are read, as a node's frame
+            // arrives before the status that follows it.
+            let events = self.safety.take_events();
+            let kept = if self.log.is_some() {
+                events.clone()
+            } else {
+                Vec::new()
+            };
+            if frame_due {
+                out.frames.extend(self.frame(moving, kept));
+            } else {
+                self.keep(None, kept);
             }
             let mut done = false;
-            for ev in self.safety.take_events() {
+            for ev in events {
                 match ev {
                     SafetyEvent::MoveCompleted { .. } => done = true,
                     SafetyEvent::Bumped(_) => {

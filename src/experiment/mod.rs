@@ -11,6 +11,7 @@ pub mod models;
 pub mod output;
 pub mod plots;
 pub mod probe;
+pub mod recording;
 pub mod replay;
 pub mod results;
 pub mod runner;
@@ -32,7 +33,7 @@ pub fn run(cfg: &ExperimentConfig, out: &Path, progress: bool) -> Result<Results
         }
         .to_string());
     }
-    let runs = runner::run_all(cfg, &world, progress)?;
+    let runs = runner::run_all(cfg, &world, Some(out), progress)?;
     let summary = summarize(&runs, cfg.episodes);
     let res = Results {
         world: world.name().to_string(),

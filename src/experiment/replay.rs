@@ -3,8 +3,9 @@
 //!
 //! The bag's topics of this package give the episodes: a move starts with a
 //! `radae_nav/NavAction` (or `MoveCommand`) of a new episode number, and ends with a
-//! `radae_nav/MoveStatus` (COMPLETED, or BUMPED; a `BumpEvent` during the move also counts as
-//! a bump). Camera images (`sensor_msgs/Image`) taken during a move, at 10 Hz, and those
+//! `radae_nav/MoveStatus` (COMPLETED; BUMPED, or a `BumpEvent` during the move; ABORTED, an
+//! episode without a bump after which still frames are used). Recovery turns
+//! (`MoveCommand::MOVE_RECOVERY`) are not episodes. Camera images (`sensor_msgs/Image`) taken during a move, at 10 Hz, and those
 //! taken standing still before a move, give each decision's images as in the in-process
 //! experiment: the later half of the previous move's frames when it completed, else the
 //! frames taken standing at the pose. The learner (the same [`Navigator`] and
@@ -184,6 +185,10 @@ impl Episodes {
             }
             return;
         }
+        if mv == MoveCommand::MOVE_RECOVERY {
+            // A recovery turn is not an episode; the frames after it are still frames.
+            return;
+        }
         let Some(action) = Action::from_index(mv as usize) else {
             self.bad += 1;
             return;
@@ -200,12 +205,16 @@ impl Episodes {
         self.phase = Phase::Moving;
     }
 
-    fn end(&mut self, bumped: bool) {
+    /// The current move ended; `aborted`: without a result (timed out, refused), which is
+    /// an episode that did not bump, followed by still frames (as [`EpisodeLoop::finish`]).
+    ///
+    /// [`EpisodeLoop::finish`]: crate::nav::episode::EpisodeLoop::finish
+    fn end(&mut self, bumped: bool, aborted: bool) {
         let Some(mut e) = self.current.take() else {
             return;
         };
         e.bumped = bumped;
-        self.last_bumped = bumped;
+        self.last_bumped = bumped || aborted;
         self.last_move_frames = std::mem::take(&mut self.move_frames);
         self.still.clear();
         self.phase = if bumped {
@@ -275,8 +284,9 @@ impl Episodes {
                         .as_ref()
                         .is_some_and(|c| c.episode == s.episode);
                     match s.status {
-                        MoveStatus::STATUS_COMPLETED if ours => self.end(false),
-                        MoveStatus::STATUS_BUMPED if ours => self.end(true),
+                        MoveStatus::STATUS_COMPLETED if ours => self.end(false, false),
+                        MoveStatus::STATUS_BUMPED if ours => self.end(true, false),
+                        MoveStatus::STATUS_ABORTED if ours => self.end(false, true),
                         MoveStatus::STATUS_REVERSE_FINISHED | MoveStatus::STATUS_REVERSE_FAILED => {
                             self.phase = Phase::Standing
                         }
@@ -287,7 +297,7 @@ impl Episodes {
             }
         } else if m.is::<BumpEvent>() && self.phase == Phase::Moving {
             if m.decode::<BumpEvent>().is_ok() {
-                self.end(true);
+                self.end(true, false);
             } else {
                 bad(self);
             }
@@ -514,5 +524,58 @@ mod tests {
         assert_eq!(a1.images[0].pixels()[0], 17);
         assert_eq!(e.phase, Phase::Standing);
         assert_eq!(e.bad, 0);
+    }
+
+    #[test]
+    fn recovery_turns_are_not_episodes_and_aborted_moves_are() {
+        let mut e = Episodes::new(None);
+        let mut t = 0u64;
+        let mut next = || {
+            t += 100_000_000;
+            t
+        };
+        let cmd = |ep, mv| MoveCommand {
+            episode: ep,
+            r#move: mv,
+            ..Default::default()
+        };
+        let st = |ep, mv, s| MoveStatus {
+            episode: ep,
+            r#move: mv,
+            status: s,
+            ..Default::default()
+        };
+        for v in 0..5 {
+            e.feed(&msg("/camera/image_raw", next(), &image(v)), 5);
+        }
+        e.feed(&msg("/cmd", next(), &cmd(0, 1)), 5);
+        for v in 10..22 {
+            e.feed(&msg("/camera/image_raw", next(), &image(v)), 5);
+        }
+        // Aborted: an episode without a bump, and the next decision waits for still frames.
+        e.feed(
+            &msg("/st", next(), &st(0, 1, MoveStatus::STATUS_ABORTED)),
+            5,
+        );
+        e.feed(&msg("/cmd", next(), &cmd(1, MoveCommand::MOVE_RECOVERY)), 5);
+        for v in 30..40 {
+            e.feed(&msg("/camera/image_raw", next(), &image(v)), 5);
+        }
+        e.feed(
+            &msg("/st", next(), &st(1, 3, MoveStatus::STATUS_COMPLETED)),
+            5,
+        );
+        e.feed(&msg("/cmd", next(), &cmd(1, 2)), 5);
+        e.feed(
+            &msg("/st", next(), &st(1, 2, MoveStatus::STATUS_COMPLETED)),
+            5,
+        );
+        assert_eq!(e.bad, 0, "a recovery command is not undecodable");
+        assert_eq!(e.done.len(), 2);
+        assert!(!e.done[0].bumped);
+        assert_eq!(e.done[1].action, Action::Right);
+        // The still frames after the abort (the last 5 of the turn's), not the move's.
+        assert_eq!(e.done[1].images.len(), 5);
+        assert_eq!(e.done[1].images[0].pixels()[0], 35);
     }
 }

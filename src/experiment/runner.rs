@@ -4,6 +4,7 @@
 use super::config::{ExperimentConfig, ModelKind};
 use super::driver::SimDriver;
 use super::probe::{self, ProbeSet};
+use super::recording::RunRecorder;
 use super::results::{EpisodeRow, RunResult};
 use crate::action::Action;
 use crate::learn::{Adaptation, Learner};
@@ -16,6 +17,7 @@ use crate::safety::{SafetyConfig, ValidatedConfig};
 use crate::sim::{Simulator, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -43,6 +45,17 @@ pub struct RunSpec {
     pub probes: Option<Arc<ProbeSet>>,
     /// Episodes between probe scores.
     pub probe_every: usize,
+    /// Record this run as an MCAP bag ([`super::recording`]).
+    pub record: Option<RecordTarget>,
+}
+
+/// Where a run's bag goes and how many of its episodes it holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordTarget {
+    /// The bag directory (replaced when the recording finishes).
+    pub dir: PathBuf,
+    /// Episodes to record from the start of the run.
+    pub episodes: usize,
 }
 
 /// Frames taken standing still until the loop has the images of its next decision.
@@ -68,6 +81,14 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
     let sim =
         Simulator::new(spec.world.clone(), spec.start, spec.seed).map_err(|e| e.to_string())?;
     let mut drv = SimDriver::new(sim, spec.safety.clone());
+    let mut bag = match &spec.record {
+        Some(t) => {
+            drv.keep_ticks(true);
+            Some(RunRecorder::create(&t.dir, &drv.sim).map_err(|e| e.to_string())?)
+        }
+        None => None,
+    };
+    let record_episodes = spec.record.as_ref().map_or(0, |t| t.episodes);
     let mut learner: Option<Box<dyn Learner + Send>> =
         super::models::build(spec.model, spec.layers, spec.seed)?;
     let nav_cfg = spec.nav.validate().map_err(|e| e.to_string())?;
@@ -80,7 +101,12 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
 
     let mut ep = EpisodeLoop::new(nav);
     let mut images = still_images(&mut drv, &mut ep);
-    for _ in 0..spec.episodes {
+    for i in 0..spec.episodes {
+        if bag.is_some() && i == record_episodes {
+            let b = bag.take().expect("recording");
+            drv.keep_ticks(false);
+            b.finish().map_err(|e| format!("recording: {e}"))?;
+        }
         // Ground truth at the decision pose, for every policy: the oracle's choice, and the
         // `trapped` figure (bumps with no free move are no policy's fault). Not timed.
         let free: Vec<Action> = Action::ALL
@@ -97,13 +123,19 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
                 .override_action(free[oracle_rng.random_range(0..free.len())]);
         }
         let predict_ms = t1.elapsed().as_secs_f64() * 1e3;
-        let action = ep
-            .navigator()
-            .pending()
-            .expect("a decision is pending")
-            .action;
+        let decision = ep.navigator().pending().expect("a decision is pending");
+        let action = decision.action;
+        if let Some(b) = bag.as_mut() {
+            b.ticks(&drv.take_ticks())
+                .and_then(|()| b.decision(drv.time_ns(), i as u32, decision))
+                .map_err(|e| format!("recording: {e}"))?;
+        }
         ep.started();
         let out = drv.execute(action);
+        if let Some(b) = bag.as_mut() {
+            b.ticks(&drv.take_ticks())
+                .map_err(|e| format!("recording: {e}"))?;
+        }
         res.reverse_failures += out.reverse_failed as usize;
         // The driver keeps only the frames taken before a bump, as the loop wants.
         for f in out.frames {
@@ -114,6 +146,14 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
         let t0 = Instant::now();
         let (rec, next) = ep.finish(learner.as_deref_mut(), out.bumped, out.aborted);
         let train_ms = t0.elapsed().as_secs_f64() * 1e3;
+        bumps.push(rec.bumped);
+        // Reference policies have no probabilities: their bumps weigh 1 in L_W.
+        p_taken.push(crate::ros::nav::bump_weight(&rec));
+        if let Some(b) = bag.as_mut() {
+            let w = windows(&bumps, &p_taken, WINDOW);
+            b.episode(drv.time_ns(), &rec, w.last(), train_ms, predict_ms)
+                .map_err(|e| format!("recording: {e}"))?;
+        }
 
         // The next decision's images: the later half of this move's frames, or, after a
         // reverse or a recovery turn, frames taken standing at the new pose.
@@ -121,6 +161,10 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
             Next::Decide(imgs) => imgs,
             Next::Wait => still_images(&mut drv, &mut ep),
             Next::Recover(angle) => {
+                if let Some(b) = bag.as_mut() {
+                    b.recovery(drv.time_ns(), ep.navigator().episode() as u32)
+                        .map_err(|e| format!("recording: {e}"))?;
+                }
                 drv.recover(angle);
                 ep.recovery_done();
                 res.recoveries += 1;
@@ -139,10 +183,6 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
             .as_ref()
             .map(|l| l.layer_sizes())
             .unwrap_or_default();
-        bumps.push(rec.bumped);
-        // Reference policies have no probabilities: their bumps weigh 1 in L_W.
-        let p = rec.p_taken();
-        p_taken.push(if p.is_nan() { 1.0 } else { p });
         res.bumps += rec.bumped as usize;
         res.train_ms.push(train_ms);
         res.predict_ms.push(predict_ms);
@@ -166,6 +206,11 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
             }
         }
         progress();
+    }
+    if let Some(mut b) = bag.take() {
+        b.ticks(&drv.take_ticks())
+            .map_err(|e| format!("recording: {e}"))?;
+        b.finish().map_err(|e| format!("recording: {e}"))?;
     }
     let w = windows(&bumps, &p_taken, WINDOW);
     res.l_nw_windows = w.iter().map(|x| x.l_nw).collect();
@@ -194,7 +239,12 @@ pub fn default_safety() -> ValidatedConfig {
 
 /// All (model, seed) runs of an experiment, in a stable order, sharing one probe set
 /// (sampled when a learner is among the models).
-pub fn specs(cfg: &ExperimentConfig, world: &World) -> Result<Vec<RunSpec>, String> {
+/// The run of `cfg.record` is recorded into `out` (none without `out`).
+pub fn specs(
+    cfg: &ExperimentConfig,
+    world: &World,
+    out: Option<&Path>,
+) -> Result<Vec<RunSpec>, String> {
     let safety = default_safety();
     let probes = if cfg.models.iter().any(|m| m.has_learner()) {
         Some(Arc::new(ProbeSet::sample(
@@ -219,6 +269,15 @@ pub fn specs(cfg: &ExperimentConfig, world: &World) -> Result<Vec<RunSpec>, Stri
                 nav: NavConfig::default(),
                 probes: probes.clone(),
                 probe_every: PROBE_EVERY,
+                record: match (out, cfg.recorded_run(), &cfg.record) {
+                    (Some(out), Some((m, s)), Some(r)) if m == model && s == seed => {
+                        Some(RecordTarget {
+                            dir: out.join(r.dir_name(seed)),
+                            episodes: r.episodes.unwrap_or(cfg.episodes).min(cfg.episodes),
+                        })
+                    }
+                    _ => None,
+                },
             });
         }
     }
@@ -230,17 +289,18 @@ pub const PROBE_EVERY: usize = 50;
 
 /// Runs every (model, seed) of the experiment on `cfg.jobs` worker threads, with a progress
 /// bar over all episodes. Runs are independent and deterministic per seed, so the thread
-/// count changes only the wall time.
+/// count changes only the wall time. The run `cfg.record` names is recorded into `out`.
 pub fn run_all(
     cfg: &ExperimentConfig,
     world: &World,
+    out: Option<&Path>,
     show_progress: bool,
 ) -> Result<Vec<RunResult>, String> {
     use indicatif::{ProgressBar, ProgressStyle};
     use std::sync::atomic::{AtomicUsize, Ordering};
     use std::sync::Mutex;
 
-    let specs = specs(cfg, world)?;
+    let specs = specs(cfg, world, out)?;
     let total = (specs.len() * cfg.episodes) as u64;
     let bar = if show_progress {
         ProgressBar::new(total)

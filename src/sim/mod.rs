@@ -622,8 +622,16 @@ impl Simulator {
     /// gives for the 128x96 frame, rendering only the rows the crop keeps. Its noise comes
     /// from its own stream.
     pub fn render_observation(&mut self) -> Observation {
-        let seed = self.rng_obs.next_u64();
+        let seed = self.next_observation_seed();
         self.render_observation_seeded(seed)
+    }
+
+    /// Draws the noise seed of the next learning frame from the stream
+    /// [`Simulator::render_observation`] uses: with it, [`Simulator::render_learning_rgb`]
+    /// gives the camera frame that preprocesses to exactly that observation (for a
+    /// recording of what the learner saw).
+    pub fn next_observation_seed(&mut self) -> u64 {
+        self.rng_obs.next_u64()
     }
 
     /// [`Simulator::render_observation`] with an explicit noise seed (pure).

@@ -1,0 +1,195 @@
+//! `radae-nav experiment --record`: one run written as a rosbag2 MCAP bag, read back by
+//! independent readers (PyPI `rosbags` in full, PyPI `mcap` for the summary and indexes
+//! Foxglove uses), and replayed by `radae-nav replay` with the same model and seed: the
+//! replay must give the run's probabilities bit for bit, since both drive the same learner
+//! with the same frames.
+
+mod ros_support;
+
+use radae_nav::experiment::config::{ExperimentConfig, ModelKind};
+use radae_nav::experiment::replay::{replay, ReplayOptions};
+use ros_support::*;
+use serde_json::Value;
+use std::process::Command;
+
+const EPISODES: usize = 60;
+
+fn same_f32(a: f32, b: f32) -> bool {
+    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+}
+
+#[test]
+fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
+    let py = pypi_python();
+    require_python(&py, &["rosbags", "mcap"]);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    let cfg = ExperimentConfig {
+        models: vec![ModelKind::Radae, ModelKind::Random],
+        episodes: EPISODES,
+        seeds: vec![2],
+        jobs: 2,
+        record: Some("radae".parse().unwrap()),
+        ..Default::default()
+    };
+    let res = radae_nav::experiment::run(&cfg, &out, false).unwrap();
+    let run = res.runs.iter().find(|r| r.model == "radae").unwrap();
+    let bag = out.join("bag_radae_seed2");
+    assert!(bag.join("metadata.yaml").is_file(), "{}", bag.display());
+    assert!(bag.join("bag_radae_seed2_0.mcap").is_file());
+    assert!(!out.join(".partial").exists(), "the work directory is gone");
+    assert!(
+        !out.join("bag_random_seed2").exists(),
+        "only the run asked for"
+    );
+
+    // Replayed with the same learner and seed: the same decisions' probabilities.
+    let opts = ReplayOptions {
+        model: ModelKind::Radae,
+        layers: 3,
+        seed: 2,
+        image_topic: None,
+    };
+    let rep = replay(&bag, &opts).unwrap();
+    assert_eq!(rep.counts.2, 0, "nothing undecodable");
+    let rrun = &rep.results.runs[0];
+    assert_eq!(rrun.rows.len(), EPISODES);
+    for (a, b) in run.rows.iter().zip(&rrun.rows) {
+        assert_eq!(
+            (a.episode, a.action, a.bumped),
+            (b.episode, b.action, b.bumped)
+        );
+        assert!(
+            a.probs.iter().zip(&b.probs).all(|(x, y)| same_f32(*x, *y)),
+            "episode {}: run {:?}, replay {:?}",
+            a.episode,
+            a.probs,
+            b.probs
+        );
+        assert_eq!(a.layer_sizes, b.layer_sizes, "episode {}", a.episode);
+    }
+    assert_eq!(rrun.l_nw_windows, run.l_nw_windows);
+    assert_eq!(rrun.l_w_windows, run.l_w_windows);
+    assert_eq!(
+        rep.recorded_l_w_windows, run.l_w_windows,
+        "L_W from the probabilities in the bag"
+    );
+    assert!(run.recoveries > 0 || run.bumps > 0, "a run with events");
+
+    // PyPI rosbags and mcap read all of it.
+    let o = Command::new(&py)
+        .arg(manifest_dir().join("tests/py/experiment_bag_check.py"))
+        .arg(&bag)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "rosbags / mcap: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let count = |t: &str| v["counts"][t].as_u64().unwrap_or(0) as usize;
+    assert_eq!(count("/radae/action"), EPISODES);
+    assert_eq!(count("/radae/episode"), EPISODES);
+    assert_eq!(count("/radae/bump"), run.bumps);
+    assert_eq!(
+        count("/radae/move_command"),
+        EPISODES + run.recoveries,
+        "every move and recovery turn"
+    );
+    assert_eq!(count("/tf_static"), 1);
+    let frames = count("/camera/image_raw");
+    assert!(frames > 10 * EPISODES, "{frames} frames at 10 Hz");
+    for t in ["/scan", "/odom", "/tf", "/camera/camera_info"] {
+        assert_eq!(count(t), frames, "{t} at the camera's 10 Hz");
+    }
+    assert_eq!(
+        v["images"],
+        serde_json::json!([[128, 96, "rgb8", "camera"]])
+    );
+    assert_eq!(v["scan_beams"], serde_json::json!([1081]));
+    assert_eq!(v["log_time_monotonic"], true);
+    assert_eq!(v["stamps_match"], true, "header stamps are the log times");
+    let eps: Vec<bool> = v["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e[2].as_bool().unwrap())
+        .collect();
+    let bumped: Vec<bool> = run.rows.iter().map(|r| r.bumped).collect();
+    assert_eq!(eps, bumped, "EpisodeResult.collided");
+    for (a, row) in v["actions"].as_array().unwrap().iter().zip(&run.rows) {
+        assert_eq!(a[0].as_u64().unwrap() as usize, row.episode);
+        for (p, want) in a[3].as_array().unwrap().iter().zip(row.probs) {
+            match p.as_f64() {
+                Some(p) => assert_eq!(p as f32, want, "episode {}", row.episode),
+                None => assert!(want.is_nan()),
+            }
+        }
+    }
+    let statics = v["static"].as_array().unwrap();
+    assert!(statics
+        .iter()
+        .any(|t| t[1] == "laser" && (t[2].as_f64().unwrap() - 0.2).abs() < 1e-9));
+    assert_eq!(v["mcap"]["profile"], "ros2");
+    assert_eq!(v["mcap"]["channels"], 11);
+    assert!(v["mcap"]["chunk_indexes"].as_u64().unwrap() > 0);
+    let total: usize = v["counts"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|c| c.as_u64().unwrap() as usize)
+        .sum();
+    assert_eq!(v["mcap"]["message_count"].as_u64().unwrap() as usize, total);
+}
+
+#[test]
+fn the_command_records_the_first_episodes_of_the_run_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "experiment",
+            "--models",
+            "random,oracle",
+            "--episodes",
+            "50",
+            "--seeds",
+            "3,4",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        Command::new(env!("CARGO_BIN_EXE_radae-nav"))
+            .args(&args)
+            .output()
+            .unwrap()
+    };
+    let o = run(&["--record", "oracle:4", "--record-episodes", "25"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("recorded oracle seed 4 in"), "{stdout}");
+    let bag = out.join("bag_oracle_seed4");
+    let (eps, _, warning) = radae_nav::experiment::replay::read_episodes(&bag, None, 5).unwrap();
+    assert!(warning.is_none(), "{warning:?}");
+    assert_eq!(eps.len(), 25, "the first 25 episodes");
+    assert!(eps.iter().enumerate().all(|(i, e)| e.episode as usize == i));
+    // Recording again replaces the bag.
+    let o = run(&["--record", "oracle:4", "--record-episodes", "30"]);
+    assert!(o.status.success());
+    let (eps, _, _) = radae_nav::experiment::replay::read_episodes(&bag, None, 5).unwrap();
+    assert_eq!(eps.len(), 30);
+
+    // A run the experiment does not make, or a malformed one, is refused before anything runs.
+    for (flag, says) in [
+        ("radae:3", "not among --models"),
+        ("oracle:9", "seed 9: not among --seeds"),
+        ("oracle:x", "not a number"),
+    ] {
+        let o = run(&["--record", flag]);
+        assert!(!o.status.success(), "--record {flag} accepted");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says), "--record {flag}: {err}");
+    }
+}
