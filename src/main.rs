@@ -175,7 +175,7 @@ struct ExperimentArgs {
     /// tf, actions, move statuses, bumps and episode results (SEED: the first seed).
     #[arg(long, value_name = "MODEL[:SEED]")]
     record: Option<String>,
-    /// With --record: record only the first N episodes (about 2 MB per episode).
+    /// With --record: record only the first N episodes (2.3-2.7 MB each).
     #[arg(long, value_name = "N", requires = "record")]
     record_episodes: Option<usize>,
 }

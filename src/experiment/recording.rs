@@ -16,8 +16,8 @@
 //! | `/radae/bump` | radae_nav/BumpEvent | per bump |
 //! | `/radae/episode` | radae_nav/EpisodeResult (outcome, running L_NW / L_W) | per episode |
 //!
-//! Sensors are recorded at the learning rate (10 Hz), not the laser's 40 Hz: about 2.7 MB
-//! per episode, 1.4 GB for 500. The frames are the learning path's 128x96 frames: those the
+//! Sensors are recorded at the learning rate (10 Hz), not the laser's 40 Hz: 2.3-2.7 MB per
+//! episode, 1.2 GB for 500. The frames are the learning path's 128x96 frames: those the
 //! learner was given preprocess to exactly its observations (same noise seed), so a replay
 //! of the bag with the same model and seed repeats the run's probabilities. Stamps are sim
 //! time, exact multiples of the 25 ms control tick.
