@@ -178,6 +178,16 @@ struct ExperimentArgs {
     /// With --record: record only the first N episodes (2.3-2.7 MB each).
     #[arg(long, value_name = "N", requires = "record")]
     record_episodes: Option<usize>,
+    /// Bumps in a row after which the robot turns 180 degrees in place before deciding
+    /// again (not in the paper; 0: never, retry for ever as Algorithm 1 would).
+    #[arg(long, default_value_t = 3)]
+    trap_bumps: usize,
+    /// Eq. 5's mu1: moves with p_k above it are candidates.
+    #[arg(long, default_value_t = 0.45)]
+    mu1: f32,
+    /// Eq. 5's mu2: above it every candidate counts as sure, and one is drawn at random.
+    #[arg(long, default_value_t = 0.95)]
+    mu2: f32,
 }
 
 fn experiment(a: ExperimentArgs) -> Result<(), String> {
@@ -204,6 +214,14 @@ fn experiment(a: ExperimentArgs) -> Result<(), String> {
             .jobs
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         record,
+        nav: radae_nav::nav::NavConfig {
+            selection: radae_nav::nav::select::SelectionConfig {
+                mu1: a.mu1,
+                mu2: a.mu2,
+            },
+            trap_bumps: a.trap_bumps,
+            ..Default::default()
+        },
     };
     let res = radae_nav::experiment::run(&cfg, &a.out, !a.quiet)?;
     if let Some((model, seed)) = cfg.recorded_run() {

@@ -178,6 +178,7 @@ fn bad_maps_and_flags_name_the_problem() {
         (vec!["--layers", "0"], "layers"),
         (vec!["--seeds", "1,x"], "seeds"),
         (vec!["--start", "9"], "start"),
+        (vec!["--mu1", "0.9", "--mu2", "0.5"], "navigation settings"),
         (vec!["--no-such-flag"], "--no-such-flag"),
     ];
     for (args, needle) in cases {
@@ -196,4 +197,52 @@ fn bad_maps_and_flags_name_the_problem() {
         !out.join("results.json").exists(),
         "a failed run wrote results"
     );
+}
+
+#[test]
+fn loop_settings_reach_the_runs_and_results_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec![
+            "experiment",
+            "--models",
+            "random",
+            "--episodes",
+            "100",
+            "--seeds",
+            "1,2",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = radae_nav(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        (read_json(&out.join("results.json")), o)
+    };
+    let recoveries = |v: &Value| -> u64 {
+        v["runs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["recoveries"].as_u64().unwrap())
+            .sum()
+    };
+    let (default, o) = run("default", &[]);
+    assert_eq!(default["nav"]["trap_bumps"], 3);
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("not the default loop"));
+    assert!(
+        recoveries(&default) > 0,
+        "random moves get trapped in 200 episodes"
+    );
+    let (never, o) = run("never", &["--trap-bumps", "0", "--mu1", "0.5"]);
+    assert_eq!(never["nav"]["trap_bumps"], 0);
+    assert!((never["nav"]["selection"]["mu1"].as_f64().unwrap() - 0.5).abs() < 1e-6);
+    assert_eq!(
+        recoveries(&never),
+        0,
+        "no recovery turns with --trap-bumps 0"
+    );
+    assert!(String::from_utf8_lossy(&o.stdout).contains("not the default loop: mu1 0.5"));
 }

@@ -94,6 +94,9 @@ pub enum ConfigError {
     /// World not found / unreadable.
     #[error("world {0}")]
     World(String),
+    /// Navigation settings out of range (eq. 5's thresholds).
+    #[error("navigation settings: {0}")]
+    Nav(String),
     /// `--record` names a run the experiment does not make, or is malformed.
     #[error("--record {0}")]
     BadRecord(String),
@@ -164,6 +167,8 @@ pub struct ExperimentConfig {
     pub jobs: usize,
     /// The run to record as an MCAP bag, if any.
     pub record: Option<RecordRun>,
+    /// The navigation loop's settings (eq. 5's thresholds, batch size, recovery turns).
+    pub nav: crate::nav::NavConfig,
 }
 
 impl Default for ExperimentConfig {
@@ -183,6 +188,7 @@ impl Default for ExperimentConfig {
             seeds: vec![1, 2, 3, 4, 5],
             jobs: 2,
             record: None,
+            nav: crate::nav::NavConfig::default(),
         }
     }
 }
@@ -217,6 +223,9 @@ impl ExperimentConfig {
         if self.layers != 1 && self.layers != 3 {
             return Err(ConfigError::BadLayers(self.layers));
         }
+        self.nav
+            .validate()
+            .map_err(|e| ConfigError::Nav(e.to_string()))?;
         if let Some(r) = &self.record {
             if !self.models.contains(&r.model) {
                 return Err(ConfigError::BadRecord(format!(

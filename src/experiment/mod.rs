@@ -39,6 +39,7 @@ pub fn run(cfg: &ExperimentConfig, out: &Path, progress: bool) -> Result<Results
         world: world.name().to_string(),
         start: cfg.start,
         episodes: cfg.episodes,
+        nav: cfg.nav,
         runs,
         summary,
     };

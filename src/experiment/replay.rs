@@ -439,6 +439,7 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayReport, String>
     Ok(ReplayReport {
         episodes,
         results: Results {
+            nav: nav_cfg,
             world: format!("replay of {}", path.display()),
             start: 1,
             episodes: n,

@@ -163,6 +163,10 @@ pub struct Results {
     pub start: usize,
     /// Episodes per run.
     pub episodes: usize,
+    /// The navigation loop's settings every run used (eq. 5's mu1 and mu2, batch size,
+    /// `trap_bumps`).
+    #[serde(default)]
+    pub nav: crate::nav::NavConfig,
     /// Every run.
     pub runs: Vec<RunResult>,
     /// Per model and depth.
@@ -294,6 +298,14 @@ pub fn table(res: &Results) -> String {
         "world {} start {}, {} episodes; L_NW and L_W: mean +- std over the windows of the last 250 episodes",
         res.world, res.start, res.episodes
     );
+    if res.nav != crate::nav::NavConfig::default() {
+        let n = &res.nav;
+        let _ = writeln!(
+            s,
+            "not the default loop: mu1 {} mu2 {} batch {} trap_bumps {}",
+            n.selection.mu1, n.selection.mu2, n.batch_size, n.trap_bumps
+        );
+    }
     let _ = writeln!(
         s,
         "{:<8} {:>6} {:>4} {:>16} {:>16} {:>10} {:>11} {:>10} {:>8} {:>6} {:>5} {:>7}",
@@ -437,6 +449,7 @@ mod tests {
         assert_eq!(s[0].l_nw_100_250_mean, 80.0);
         assert_eq!(s[0].train_ms_median, 2.0);
         let res = Results {
+            nav: Default::default(),
             world: "indoor".into(),
             start: 1,
             episodes: 500,
@@ -503,6 +516,7 @@ mod tests {
         assert!(summarize(&[r], 300)[0].trapped_bumps_last250_pct.is_nan());
         // The CSV carries the count, empty where unknown.
         let csv = episodes_csv(&Results {
+            nav: Default::default(),
             world: "w".into(),
             start: 1,
             episodes: 1,

@@ -266,7 +266,7 @@ pub fn specs(
                 seed,
                 episodes: cfg.episodes,
                 safety: safety.clone(),
-                nav: NavConfig::default(),
+                nav: cfg.nav,
                 probes: probes.clone(),
                 probe_every: PROBE_EVERY,
                 record: match (out, cfg.recorded_run(), &cfg.record) {
