@@ -2,12 +2,19 @@
 //! independent readers (PyPI `rosbags` in full, PyPI `mcap` for the summary and indexes
 //! Foxglove uses), and replayed by `radae-nav replay` with the same model and seed: the
 //! replay must give the run's probabilities bit for bit, since both drive the same learner
-//! with the same frames.
+//! with the same frames. The bag converted to ROS 1 by PyPI `rosbags-convert` is listed by
+//! Debian's `rosbag info` with our types' md5sums and replays to the same probabilities.
 
 mod ros_support;
 
 use radae_nav::experiment::config::{ExperimentConfig, ModelKind};
 use radae_nav::experiment::replay::{replay, ReplayOptions};
+use radae_nav::experiment::results::RunResult;
+use radae_nav::ros::msg::radae_nav::{
+    BumpEvent, EpisodeResult, MoveCommand, MoveStatus, NavAction,
+};
+use radae_nav::ros::msg::sensor_msgs;
+use radae_nav::ros::Message;
 use ros_support::*;
 use serde_json::Value;
 use std::process::Command;
@@ -18,10 +25,42 @@ fn same_f32(a: f32, b: f32) -> bool {
     a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
 }
 
+/// Asserts that `replayed` made the decisions of `run` with the same probabilities.
+fn assert_same_run(run: &RunResult, replayed: &RunResult, what: &str) {
+    assert_eq!(replayed.rows.len(), run.rows.len(), "{what}: episodes");
+    for (a, b) in run.rows.iter().zip(&replayed.rows) {
+        assert_eq!(
+            (a.episode, a.action, a.bumped),
+            (b.episode, b.action, b.bumped),
+            "{what}"
+        );
+        assert!(
+            a.probs.iter().zip(&b.probs).all(|(x, y)| same_f32(*x, *y)),
+            "{what}, episode {}: run {:?}, replay {:?}",
+            a.episode,
+            a.probs,
+            b.probs
+        );
+        assert_eq!(
+            a.layer_sizes, b.layer_sizes,
+            "{what}, episode {}",
+            a.episode
+        );
+    }
+    assert_eq!(replayed.l_nw_windows, run.l_nw_windows, "{what}");
+    assert_eq!(replayed.l_w_windows, run.l_w_windows, "{what}");
+}
+
+fn md5<M: Message>() -> String {
+    <M::Ros1 as rosrust::Message>::md5sum()
+}
+
 #[test]
 fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
     let py = pypi_python();
     require_python(&py, &["rosbags", "mcap"]);
+    require("rosbags-convert");
+    require("rosbag");
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("exp");
     let cfg = ExperimentConfig {
@@ -52,24 +91,7 @@ fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
     };
     let rep = replay(&bag, &opts).unwrap();
     assert_eq!(rep.counts.2, 0, "nothing undecodable");
-    let rrun = &rep.results.runs[0];
-    assert_eq!(rrun.rows.len(), EPISODES);
-    for (a, b) in run.rows.iter().zip(&rrun.rows) {
-        assert_eq!(
-            (a.episode, a.action, a.bumped),
-            (b.episode, b.action, b.bumped)
-        );
-        assert!(
-            a.probs.iter().zip(&b.probs).all(|(x, y)| same_f32(*x, *y)),
-            "episode {}: run {:?}, replay {:?}",
-            a.episode,
-            a.probs,
-            b.probs
-        );
-        assert_eq!(a.layer_sizes, b.layer_sizes, "episode {}", a.episode);
-    }
-    assert_eq!(rrun.l_nw_windows, run.l_nw_windows);
-    assert_eq!(rrun.l_w_windows, run.l_w_windows);
+    assert_same_run(run, &rep.results.runs[0], "replay of the MCAP bag");
     assert_eq!(
         rep.recorded_l_w_windows, run.l_w_windows,
         "L_W from the probabilities in the bag"
@@ -141,6 +163,54 @@ fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
         .map(|c| c.as_u64().unwrap() as usize)
         .sum();
     assert_eq!(v["mcap"]["message_count"].as_u64().unwrap() as usize, total);
+
+    // As a ROS 1 bag: Debian's rosbag lists it with our md5sums, and it replays the same.
+    let ros1 = dir.path().join("run.bag");
+    let conv = Command::new("rosbags-convert")
+        .args([
+            "--src",
+            bag.to_str().unwrap(),
+            "--dst",
+            ros1.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        conv.status.success(),
+        "rosbags-convert: {}",
+        String::from_utf8_lossy(&conv.stderr)
+    );
+    let o = Command::new("rosbag")
+        .args(["info", ros1.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "rosbag info: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let info = String::from_utf8_lossy(&o.stdout);
+    for (ty, sum) in [
+        ("radae_nav/NavAction", md5::<NavAction>()),
+        ("radae_nav/MoveCommand", md5::<MoveCommand>()),
+        ("radae_nav/MoveStatus", md5::<MoveStatus>()),
+        ("radae_nav/BumpEvent", md5::<BumpEvent>()),
+        ("radae_nav/EpisodeResult", md5::<EpisodeResult>()),
+        ("sensor_msgs/Image", md5::<sensor_msgs::Image>()),
+        ("sensor_msgs/LaserScan", md5::<sensor_msgs::LaserScan>()),
+    ] {
+        assert!(
+            info.lines().any(|l| l.contains(ty) && l.contains(&sum)),
+            "{ty} [{sum}] not in rosbag info:\n{info}"
+        );
+    }
+    let line = info
+        .lines()
+        .find(|l| l.contains("/radae/action"))
+        .unwrap_or_else(|| panic!("no /radae/action in rosbag info:\n{info}"));
+    assert!(line.contains(&format!("{EPISODES} msgs")), "{line}");
+    let rep1 = replay(&ros1, &opts).unwrap();
+    assert_same_run(run, &rep1.results.runs[0], "replay of the ROS 1 bag");
 }
 
 #[test]
