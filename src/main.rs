@@ -238,6 +238,16 @@ fn experiment(a: ExperimentArgs) -> Result<(), String> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if !matches!(cli.command, Command::Record(_)) {
+        // `radae-nav replay BAG | head` should end quietly when the reader goes away, as
+        // other command-line tools do, not panic in println!: restore SIGPIPE's default
+        // action, which Rust's runtime sets to ignore. Not for `record`, whose sockets
+        // must see EPIPE as an error rather than end the process.
+        // SAFETY: called before any thread exists; SIG_DFL is a valid disposition.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        }
+    }
     let r = match cli.command {
         Command::Experiment(a) => experiment(a),
         Command::Bench(a) => bench(a),
