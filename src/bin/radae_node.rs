@@ -405,7 +405,7 @@ fn episode_result(
     episodes_pub: &Publisher<EpisodeResult>,
 ) -> Result<(), RosError> {
     st.bumps.push(rec.bumped);
-    st.p_taken.push(radae_nav::ros::nav::bump_weight(rec));
+    st.p_taken.push(rec.bump_weight());
     let w = windows(&st.bumps, &st.p_taken, WINDOW);
     node.info(format!(
         "episode {}: {} {} (p = {:?})",

@@ -72,7 +72,7 @@ pub struct SimDriver {
     min_clearance: f64,
     /// The last scan fed to the layer, kept only while ticks are kept.
     last_scan: Option<LaserScan>,
-    /// Frame ticks since [`SimDriver::take_ticks`], when kept.
+    /// Ticks since [`SimDriver::take_ticks`], when kept.
     log: Option<Vec<TickRecord>>,
 }
 

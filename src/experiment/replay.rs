@@ -402,8 +402,7 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayReport, String>
             Some(Adaptation::Merge { .. }) => run.adaptations.merge += 1,
             None => {}
         }
-        let p = rec.p_taken();
-        p_replay.push(if p.is_nan() { 1.0 } else { p });
+        p_replay.push(rec.bump_weight());
         let pr = e.recorded_probs[e.action.index()];
         p_recorded.push(if pr.is_nan() { 1.0 } else { pr });
         bumps.push(e.bumped);

@@ -148,7 +148,7 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
         let train_ms = t0.elapsed().as_secs_f64() * 1e3;
         bumps.push(rec.bumped);
         // Reference policies have no probabilities: their bumps weigh 1 in L_W.
-        p_taken.push(crate::ros::nav::bump_weight(&rec));
+        p_taken.push(rec.bump_weight());
         if let Some(b) = bag.as_mut() {
             let w = windows(&bumps, &p_taken, WINDOW);
             b.episode(drv.time_ns(), &rec, w.last(), train_ms, predict_ms)

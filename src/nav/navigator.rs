@@ -87,6 +87,18 @@ impl EpisodeRecord {
     pub fn p_taken(&self) -> f32 {
         self.probs[self.action.index()]
     }
+
+    /// This episode's weight in L_W if it bumped (section 5): [`EpisodeRecord::p_taken`],
+    /// or 1 for a move chosen without probabilities (the first move, a reference
+    /// policy's draw).
+    pub fn bump_weight(&self) -> f32 {
+        let p = self.p_taken();
+        if p.is_nan() {
+            1.0
+        } else {
+            p
+        }
+    }
 }
 
 /// The navigation loop's state between moves.

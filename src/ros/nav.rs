@@ -120,17 +120,6 @@ pub fn event_messages(ev: &SafetyEvent, episode: u32, mv: u8, stamp: Time) -> Ev
     }
 }
 
-/// L_W's weight of an episode's bump: p_k of the move taken, 1 for a move chosen without
-/// probabilities (the first move, a reference policy's draw).
-pub fn bump_weight(rec: &EpisodeRecord) -> f32 {
-    let p = rec.p_taken();
-    if p.is_nan() {
-        1.0
-    } else {
-        p
-    }
-}
-
 /// The EpisodeResult of `rec`: its outcome, its weight in L_W, and the last complete
 /// window's L_NW and L_W (NaN before the first window closes).
 pub fn episode_result(
@@ -146,7 +135,7 @@ pub fn episode_result(
         episode: rec.index as u32,
         r#move: rec.action.index() as u8,
         collided: rec.bumped,
-        weighted_bump: if rec.bumped { bump_weight(rec) } else { 0.0 },
+        weighted_bump: if rec.bumped { rec.bump_weight() } else { 0.0 },
         l_nw,
         l_w,
         train_ms: train_ms as f32,
@@ -213,7 +202,7 @@ mod tests {
             bumped: false,
             ..rec
         };
-        assert_eq!(bump_weight(&first), 1.0);
+        assert_eq!(first.bump_weight(), 1.0);
         let r = episode_result(Time::from_secs(1.0), &first, None, 0.0, 0.0);
         assert_eq!(r.weighted_bump, 0.0);
         assert!(r.l_nw.is_nan());
