@@ -136,24 +136,8 @@ fn inside_namespace() {
 
     // 2. rosbags-convert to a ROS 1 bag, read by rosbags and by our ROS 1 reader.
     let ros1 = tmp.path().join("run.bag");
-    let conv = Command::new("rosbags-convert")
-        .args([
-            "--src",
-            bag.to_str().unwrap(),
-            "--dst",
-            ros1.to_str().unwrap(),
-            // The type with an empty schema cannot be re-described for ROS 1.
-            "--exclude-topic",
-            "/chatter",
-        ])
-        .output()
-        .expect("rosbags-convert");
-    assert!(
-        conv.status.success(),
-        "rosbags-convert: {}{}",
-        String::from_utf8_lossy(&conv.stdout),
-        String::from_utf8_lossy(&conv.stderr)
-    );
+    // The type with an empty schema cannot be re-described for ROS 1.
+    rosbags_convert(&bag, &ros1, &["--exclude-topic", "/chatter"]);
     let seen = check(&["ros1", ros1.to_str().unwrap(), &N.to_string()]);
     eprintln!("rosbags (ROS 1): {seen}");
     // Debian's `rosbag info` lists it with the md5sums rosrust (and genmsg) give our types.

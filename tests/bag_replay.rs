@@ -127,20 +127,7 @@ fn replay_ros2_and_ros1_bags() {
 
     // The same run as a ROS 1 bag (rosbags-convert), replayed: the same figures.
     let ros1 = tmp.path().join("run.bag");
-    let conv = Command::new("rosbags-convert")
-        .args([
-            "--src",
-            dir.to_str().unwrap(),
-            "--dst",
-            ros1.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        conv.status.success(),
-        "rosbags-convert: {}",
-        String::from_utf8_lossy(&conv.stderr)
-    );
+    rosbags_convert(&dir, &ros1, &[]);
     let r1 = replay(&ros1, &opts).unwrap();
     assert_eq!(r1.episodes, r2.episodes);
     assert_eq!(r1.results.runs[0].l_nw_windows, run.l_nw_windows);

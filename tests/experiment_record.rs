@@ -166,20 +166,7 @@ fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
 
     // As a ROS 1 bag: Debian's rosbag lists it with our md5sums, and it replays the same.
     let ros1 = dir.path().join("run.bag");
-    let conv = Command::new("rosbags-convert")
-        .args([
-            "--src",
-            bag.to_str().unwrap(),
-            "--dst",
-            ros1.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        conv.status.success(),
-        "rosbags-convert: {}",
-        String::from_utf8_lossy(&conv.stderr)
-    );
+    rosbags_convert(&bag, &ros1, &[]);
     let o = Command::new("rosbag")
         .args(["info", ros1.to_str().unwrap()])
         .output()

@@ -16,6 +16,25 @@ pub mod camera_frames;
 /// Debian's Python, which the ROS 1 tools and genmsg/genpy run on.
 pub const DEBIAN_PYTHON: &str = "/usr/bin/python3";
 
+/// Converts the rosbag2 bag `src` into the ROS 1 bag `dst` with PyPI `rosbags-convert` (an
+/// independent writer of that format), passing `extra` on; panics with its output on failure.
+pub fn rosbags_convert(src: &Path, dst: &Path, extra: &[&str]) {
+    let conv = Command::new("rosbags-convert")
+        .arg("--src")
+        .arg(src)
+        .arg("--dst")
+        .arg(dst)
+        .args(extra)
+        .output()
+        .expect("rosbags-convert runs");
+    assert!(
+        conv.status.success(),
+        "rosbags-convert: {}{}",
+        String::from_utf8_lossy(&conv.stdout),
+        String::from_utf8_lossy(&conv.stderr)
+    );
+}
+
 /// Panics with an install hint unless `program` is on PATH.
 pub fn require(program: &str) {
     let found = Command::new("sh")
