@@ -3,7 +3,9 @@
 //!
 //! [`run`] is what `radae-nav experiment` does: load and check the world, run every model
 //! for every seed ([`runner::run_all`]), summarise ([`results::summarize`]) and write
-//! results.json, episodes.csv, collisions.png, growth.png and time.png ([`output`]).
+//! results.json, episodes.csv, collisions.png, growth.png and time.png ([`output`]); with
+//! `--record`, one run's rosbag2 MCAP bag ([`recording`]). [`replay`] runs a learner on a
+//! recorded run.
 
 pub mod config;
 pub mod driver;
