@@ -120,6 +120,17 @@ fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
         "every move and recovery turn"
     );
     assert_eq!(count("/tf_static"), 1);
+    let diags = count("/diagnostics");
+    assert!(
+        diags > 0 && diags.abs_diff(count("/scan") / 10) <= 1,
+        "{diags} ground-truth messages at 1 Hz"
+    );
+    assert_eq!(
+        v["contacts"],
+        serde_json::json!([run.contacts]),
+        "ground truth in the bag"
+    );
+    assert_eq!(run.contacts, 0);
     let frames = count("/camera/image_raw");
     assert!(frames > 10 * EPISODES, "{frames} frames at 10 Hz");
     for t in ["/scan", "/odom", "/tf", "/camera/camera_info"] {
@@ -154,7 +165,7 @@ fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
         .iter()
         .any(|t| t[1] == "laser" && (t[2].as_f64().unwrap() - 0.2).abs() < 1e-9));
     assert_eq!(v["mcap"]["profile"], "ros2");
-    assert_eq!(v["mcap"]["channels"], 11);
+    assert_eq!(v["mcap"]["channels"], 12);
     assert!(v["mcap"]["chunk_indexes"].as_u64().unwrap() > 0);
     let total: usize = v["counts"]
         .as_object()

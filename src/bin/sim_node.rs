@@ -34,13 +34,6 @@ fn main() -> ExitCode {
     }
 }
 
-fn kv(key: &str, value: impl ToString) -> diagnostic_msgs::KeyValue {
-    diagnostic_msgs::KeyValue {
-        key: key.to_string(),
-        value: value.to_string(),
-    }
-}
-
 fn run() -> Result<(), RosError> {
     let node = Node::init("sim_node")?;
     let world: String = node.param_or("world", "indoor".to_string())?;
@@ -131,25 +124,12 @@ fn run() -> Result<(), RosError> {
             info_pub.publish(convert::camera_info(now, "camera", width, height, hfov))?;
         }
         if step % (rate as u64).max(1) == 0 {
-            let p = sim.pose();
-            diag_pub.publish(diagnostic_msgs::DiagnosticArray {
-                header: convert::header(now, ""),
-                status: vec![diagnostic_msgs::DiagnosticStatus {
-                    level: diagnostic_msgs::DiagnosticStatus::OK,
-                    name: format!("{}: ground truth", node.name()),
-                    message: format!("{} contacts", sim.contacts()),
-                    hardware_id: "simulator".into(),
-                    values: vec![
-                        kv("contacts", sim.contacts()),
-                        kv("in_contact", sim.in_contact()),
-                        kv("clearance", format!("{:.4}", sim.clearance())),
-                        kv("x", format!("{:.4}", p.x)),
-                        kv("y", format!("{:.4}", p.y)),
-                        kv("theta", format!("{:.4}", p.theta)),
-                        kv("sim_time", format!("{:.3}", sim.time())),
-                    ],
-                }],
-            })?;
+            let truth = sim.ground_truth();
+            diag_pub.publish(radae_nav::ros::nav::ground_truth_diagnostics(
+                &node.name(),
+                now,
+                &truth,
+            ))?;
         }
         // The scan last: a lockstep safety node answers it with the next command.
         scan_pub.publish(convert::laser_scan_to_msg(&sim.laser_scan(), "laser"))?;

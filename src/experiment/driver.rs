@@ -10,7 +10,7 @@ use crate::geometry::Pose2D;
 use crate::preprocess::Observation;
 use crate::safety::{SafetyEvent, SafetyLayer, ValidatedConfig};
 use crate::sensors::{LaserScan, Odometry, RgbFrame};
-use crate::sim::Simulator;
+use crate::sim::{GroundTruth, Simulator};
 
 /// Laser period: the control loop ticks once per scan (40 Hz, section 5).
 pub const TICK: f64 = 1.0 / 40.0;
@@ -47,6 +47,8 @@ pub struct FrameRecord {
     pub frame: RgbFrame,
     /// Whether the frame was handed to the navigation loop.
     pub learned: bool,
+    /// The simulator's ground truth (contacts, clearance, true pose), for verification.
+    pub truth: GroundTruth,
 }
 
 /// One tick of the run, kept when [`SimDriver::keep_ticks`] is on (ticks with neither a
@@ -139,6 +141,7 @@ impl SimDriver {
                 odometry: self.sim.odometry(),
                 frame,
                 learned,
+                truth: self.sim.ground_truth(),
             };
             self.keep(Some(rec), events);
         }

@@ -15,6 +15,7 @@
 //! | `/radae/move_status` | radae_nav/MoveStatus | per event |
 //! | `/radae/bump` | radae_nav/BumpEvent | per bump |
 //! | `/radae/episode` | radae_nav/EpisodeResult (outcome, running L_NW / L_W) | per episode |
+//! | `/diagnostics` | diagnostic_msgs/DiagnosticArray: sim_node's ground truth (contacts, clearance, true pose) | 1 Hz |
 //!
 //! Sensors are recorded at the learning rate (10 Hz), not the laser's 40 Hz: 2.3-2.7 MB per
 //! episode, 1.2 GB for 500. The frames are the learning path's 128x96 frames: those the
@@ -33,8 +34,10 @@ use crate::nav::metrics::WindowMetrics;
 use crate::nav::{Decision, EpisodeRecord};
 use crate::ros::msg::builtin_interfaces::Time;
 use crate::ros::msg::radae_nav::{BumpEvent, EpisodeResult, MoveCommand, MoveStatus, NavAction};
-use crate::ros::msg::{nav_msgs, sensor_msgs, tf2_msgs, to_cdr};
-use crate::ros::nav::{episode_result, event_messages, nav_action, BASE_FRAME};
+use crate::ros::msg::{diagnostic_msgs, nav_msgs, sensor_msgs, tf2_msgs, to_cdr};
+use crate::ros::nav::{
+    episode_result, event_messages, ground_truth_diagnostics, nav_action, BASE_FRAME,
+};
 use crate::ros::{convert, Message};
 use crate::sim::Simulator;
 use std::path::{Path, PathBuf};
@@ -45,6 +48,8 @@ use std::path::{Path, PathBuf};
 const EVENT_NS: u64 = 1_000;
 const RESULT_NS: u64 = 2_000;
 const DECISION_NS: u64 = 3_000;
+/// Ground truth on /diagnostics once a second (40 ticks), as sim_node publishes it.
+const TRUTH_EVERY: u64 = 40;
 
 struct Channels {
     image: u16,
@@ -58,6 +63,7 @@ struct Channels {
     status: u16,
     bump: u16,
     episode: u16,
+    diagnostics: u16,
 }
 
 fn topic<M: Message>(name: &str, durability: &'static str) -> TopicInfo {
@@ -115,6 +121,10 @@ impl RunRecorder {
             status: bag.add_topic(topic::<MoveStatus>("/radae/move_status", "volatile"))?,
             bump: bag.add_topic(topic::<BumpEvent>("/radae/bump", "volatile"))?,
             episode: bag.add_topic(topic::<EpisodeResult>("/radae/episode", "volatile"))?,
+            diagnostics: bag.add_topic(topic::<diagnostic_msgs::DiagnosticArray>(
+                "/diagnostics",
+                "volatile",
+            ))?,
         };
         let mut r = RunRecorder {
             bag,
@@ -177,6 +187,10 @@ impl RunRecorder {
                 let (w, h) = (f.frame.width as u32, f.frame.height as u32);
                 let info = convert::camera_info(stamp, "camera", w, h, self.hfov);
                 self.put(self.ch.info, ns, &info)?;
+                if t.tick % TRUTH_EVERY == 0 {
+                    let d = ground_truth_diagnostics("/sim_node", stamp, &f.truth);
+                    self.put(self.ch.diagnostics, ns, &d)?;
+                }
             }
             let (episode, mv) = self.current;
             let at = Time::from_nanos((ns + EVENT_NS) as i64);

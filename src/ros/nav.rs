@@ -20,11 +20,13 @@
 
 use super::convert::header;
 use super::msg::builtin_interfaces::Time;
+use super::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use super::msg::radae_nav::{BumpEvent, EpisodeResult, MoveStatus, NavAction};
 use crate::nav::metrics::WindowMetrics;
 use crate::nav::select::SelectionRule;
 use crate::nav::{Decision, EpisodeRecord};
 use crate::safety::SafetyEvent;
+use crate::sim::GroundTruth;
 
 /// The frame the package's own messages are stamped in.
 pub const BASE_FRAME: &str = "base_link";
@@ -143,6 +145,34 @@ pub fn episode_result(
     }
 }
 
+/// The /diagnostics message of `truth`, in a status named `<node>: ground truth` (what
+/// `sim_node` publishes at 1 Hz).
+pub fn ground_truth_diagnostics(node: &str, stamp: Time, truth: &GroundTruth) -> DiagnosticArray {
+    let kv = |key: &str, value: String| KeyValue {
+        key: key.to_string(),
+        value,
+    };
+    let p = truth.pose;
+    DiagnosticArray {
+        header: header(stamp, ""),
+        status: vec![DiagnosticStatus {
+            level: DiagnosticStatus::OK,
+            name: format!("{node}: ground truth"),
+            message: format!("{} contacts", truth.contacts),
+            hardware_id: "simulator".into(),
+            values: vec![
+                kv("contacts", truth.contacts.to_string()),
+                kv("in_contact", truth.in_contact.to_string()),
+                kv("clearance", format!("{:.4}", truth.clearance)),
+                kv("x", format!("{:.4}", p.x)),
+                kv("y", format!("{:.4}", p.y)),
+                kv("theta", format!("{:.4}", p.theta)),
+                kv("sim_time", format!("{:.3}", truth.sim_time)),
+            ],
+        }],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -176,6 +206,27 @@ mod tests {
             Time::from_secs(1.0),
         );
         assert_eq!(none, EventMessages::default());
+    }
+
+    #[test]
+    fn ground_truth_reads_as_key_values() {
+        let d = ground_truth_diagnostics(
+            "/sim_node",
+            Time::from_secs(2.0),
+            &GroundTruth {
+                contacts: 0,
+                in_contact: false,
+                clearance: 0.31234,
+                pose: Pose2D::new(1.0, -2.5, 0.5),
+                sim_time: 2.0,
+            },
+        );
+        let st = &d.status[0];
+        assert_eq!(st.name, "/sim_node: ground truth");
+        let get = |k: &str| st.values.iter().find(|v| v.key == k).unwrap().value.clone();
+        assert_eq!(get("contacts"), "0");
+        assert_eq!(get("clearance"), "0.3123");
+        assert_eq!(get("y"), "-2.5000");
     }
 
     #[test]

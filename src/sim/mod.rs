@@ -626,6 +626,17 @@ impl Simulator {
         self.render_observation_seeded(seed)
     }
 
+    /// The ground truth now (see [`GroundTruth`]).
+    pub fn ground_truth(&self) -> GroundTruth {
+        GroundTruth {
+            contacts: self.contacts(),
+            in_contact: self.in_contact(),
+            clearance: self.clearance(),
+            pose: self.pose(),
+            sim_time: self.time(),
+        }
+    }
+
     /// Draws the noise seed of the next learning frame from the stream
     /// [`Simulator::render_observation`] uses: with it, [`Simulator::render_learning_rgb`]
     /// gives the camera frame that preprocesses to exactly that observation (for a
@@ -665,6 +676,22 @@ fn grey(p: &[u8]) -> u8 {
     let i = g as u32;
     let up = (g - i as f32 >= 0.5) as u32;
     (i + up).min(255) as u8
+}
+
+/// The simulator's ground truth at one instant: what `sim_node` reports on /diagnostics
+/// (verification only: the robot never sees it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroundTruth {
+    /// Contacts with any obstacle so far (the safety layer must keep this at 0).
+    pub contacts: u64,
+    /// Whether the robot touches an obstacle now.
+    pub in_contact: bool,
+    /// Distance from the robot's disc to the nearest obstacle, m.
+    pub clearance: f64,
+    /// The robot's true pose in the world.
+    pub pose: Pose2D,
+    /// Sim time, s.
+    pub sim_time: f64,
 }
 
 /// Fraction of moves that bump for a uniformly random policy, from ground truth: each of

@@ -24,7 +24,7 @@ def main():
     store = get_typestore(Stores.ROS2_JAZZY)
     out = {'counts': {}, 'types': {}, 'actions': [], 'commands': [], 'statuses': [],
            'bumps': 0, 'episodes': [], 'images': set(), 'scan_beams': set(),
-           'static': [], 'log_time_monotonic': True, 'stamps_match': True}
+           'static': [], 'log_time_monotonic': True, 'stamps_match': True, 'contacts': set()}
     with Reader(path) as r:
         for c in r.connections:
             out['types'][c.topic] = c.msgtype
@@ -57,6 +57,10 @@ def main():
                 out['bumps'] += 1
             elif topic == '/radae/episode':
                 out['episodes'].append([msg.episode, msg.move, bool(msg.collided)])
+            elif topic == '/diagnostics':
+                for st in msg.status:
+                    values = {kv.key: kv.value for kv in st.values}
+                    out['contacts'].add(int(values['contacts']))
             elif topic == '/tf_static':
                 out['static'] = [[tf.header.frame_id, tf.child_frame_id,
                                   tf.transform.translation.x] for tf in msg.transforms]
@@ -74,6 +78,7 @@ def main():
         }
     out['images'] = sorted(out['images'])
     out['scan_beams'] = sorted(out['scan_beams'])
+    out['contacts'] = sorted(out['contacts'])
     print(json.dumps(out))
 
 
