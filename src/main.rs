@@ -224,12 +224,17 @@ fn experiment(a: ExperimentArgs) -> Result<(), String> {
         },
     };
     let res = radae_nav::experiment::run(&cfg, &a.out, !a.quiet)?;
+    for r in &res.runs {
+        for w in &r.warnings {
+            eprintln!("radae-nav: warning: {} seed {}: {w}", r.model, r.seed);
+        }
+    }
     if let Some((model, seed)) = cfg.recorded_run() {
         let r = cfg.record.as_ref().expect("a recorded run");
-        println!(
-            "recorded {model} seed {seed} in {}",
-            a.out.join(r.dir_name(seed)).display()
-        );
+        let dir = a.out.join(r.dir_name(seed));
+        if dir.is_dir() {
+            println!("recorded {model} seed {seed} in {}", dir.display());
+        }
     }
     print!("{}", radae_nav::experiment::results::table(&res));
     println!("wrote {}", a.out.display());

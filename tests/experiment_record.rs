@@ -249,6 +249,52 @@ fn the_command_records_the_first_episodes_of_the_run_named() {
     let (eps, _, _) = radae_nav::experiment::replay::read_episodes(&bag, None, 5).unwrap();
     assert_eq!(eps.len(), 30);
 
+    // A recording that cannot be written ends the recording, not the run: results.json is
+    // written, the run says why in its warnings, and the command says so on stderr.
+    let blocked = dir.path().join("blocked");
+    std::fs::create_dir_all(&blocked).unwrap();
+    std::fs::write(
+        blocked.join(".partial"),
+        "a file where the work directory would go",
+    )
+    .unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_radae-nav"))
+        .args([
+            "experiment",
+            "--models",
+            "random",
+            "--episodes",
+            "25",
+            "--seeds",
+            "3",
+        ])
+        .args([
+            "--quiet",
+            "--record",
+            "random",
+            "--out",
+            blocked.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("warning: random seed 3: no recording"),
+        "{err}"
+    );
+    let v: Value =
+        serde_json::from_str(&std::fs::read_to_string(blocked.join("results.json")).unwrap())
+            .unwrap();
+    assert!(
+        v["runs"][0]["warnings"][0]
+            .as_str()
+            .is_some_and(|w| w.contains("no recording")),
+        "{}",
+        v["runs"][0]
+    );
+    assert!(!blocked.join("bag_random_seed3").exists());
+
     // A run the experiment does not make, or a malformed one, is refused before anything runs.
     for (flag, says) in [
         ("radae:3", "not among --models"),

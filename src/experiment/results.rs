@@ -68,6 +68,9 @@ pub struct RunResult {
     /// for the reference policies.
     #[serde(default)]
     pub probe: Vec<super::probe::ProbeScore>,
+    /// What went wrong beside the run without stopping it (a recording that failed).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
     /// Per-episode rows (written to episodes.csv, left out of results.json).
     #[serde(skip)]
     pub rows: Vec<EpisodeRow>,
@@ -93,6 +96,7 @@ impl RunResult {
             cells_visited_last_half: 0,
             wall_s: 0.0,
             probe: vec![],
+            warnings: vec![],
             rows: vec![],
         }
     }

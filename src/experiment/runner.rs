@@ -7,6 +7,7 @@ use super::probe::{self, ProbeSet};
 use super::recording::RunRecorder;
 use super::results::{EpisodeRow, RunResult};
 use crate::action::Action;
+use crate::bag::BagError;
 use crate::learn::{Adaptation, Learner};
 use crate::nav::episode::{EpisodeLoop, Next};
 use crate::nav::metrics::{windows, WINDOW};
@@ -69,6 +70,33 @@ fn still_images(drv: &mut SimDriver, ep: &mut EpisodeLoop) -> Vec<Observation> {
     }
 }
 
+/// One step of a run's recording. A failure ends the recording, not the run (the run's
+/// results are the experiment's; the bag is a copy): the reason joins the run's warnings
+/// and the partial bag stays under `OUT/.partial`.
+fn record(
+    bag: &mut Option<RunRecorder>,
+    warnings: &mut Vec<String>,
+    f: impl FnOnce(&mut RunRecorder) -> Result<(), BagError>,
+) {
+    if let Some(b) = bag.as_mut() {
+        if let Err(e) = f(b) {
+            warnings.push(format!(
+                "recording stopped: {e}; the run went on without it"
+            ));
+            *bag = None;
+        }
+    }
+}
+
+/// Finishes a run's recording (see [`record`] for a failure).
+fn finish_recording(bag: &mut Option<RunRecorder>, warnings: &mut Vec<String>) {
+    if let Some(b) = bag.take() {
+        if let Err(e) = b.finish() {
+            warnings.push(format!("recording not finished: {e}"));
+        }
+    }
+}
+
 /// Whether ground truth says `action` would complete from the robot's pose
 /// ([`probe::move_is_free`], with the layer's own move geometry).
 fn oracle_free(drv: &SimDriver, action: Action) -> bool {
@@ -81,11 +109,18 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
     let sim =
         Simulator::new(spec.world.clone(), spec.start, spec.seed).map_err(|e| e.to_string())?;
     let mut drv = SimDriver::new(sim, spec.safety.clone());
+    let mut res = RunResult::empty(spec.model, spec.layers, spec.seed);
     let mut bag = match &spec.record {
-        Some(t) => {
-            drv.keep_ticks(true);
-            Some(RunRecorder::create(&t.dir, &drv.sim).map_err(|e| e.to_string())?)
-        }
+        Some(t) => match RunRecorder::create(&t.dir, &drv.sim) {
+            Ok(b) => {
+                drv.keep_ticks(true);
+                Some(b)
+            }
+            Err(e) => {
+                res.warnings.push(format!("no recording: {e}"));
+                None
+            }
+        },
         None => None,
     };
     let record_episodes = spec.record.as_ref().map_or(0, |t| t.episodes);
@@ -95,17 +130,17 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
     let nav = Navigator::new(nav_cfg, spec.seed ^ 0x5EED_0001);
     let mut oracle_rng = ChaCha8Rng::seed_from_u64(spec.seed ^ 0x0AC1_E000);
 
-    let mut res = RunResult::empty(spec.model, spec.layers, spec.seed);
     let mut bumps = Vec::with_capacity(spec.episodes);
     let mut p_taken = Vec::with_capacity(spec.episodes);
 
     let mut ep = EpisodeLoop::new(nav);
     let mut images = still_images(&mut drv, &mut ep);
     for i in 0..spec.episodes {
-        if bag.is_some() && i == record_episodes {
-            let b = bag.take().expect("recording");
+        if i == record_episodes {
+            finish_recording(&mut bag, &mut res.warnings);
+        }
+        if bag.is_none() {
             drv.keep_ticks(false);
-            b.finish().map_err(|e| format!("recording: {e}"))?;
         }
         // Ground truth at the decision pose, for every policy: the oracle's choice, and the
         // `trapped` figure (bumps with no free move are no policy's fault). Not timed.
@@ -125,17 +160,13 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
         let predict_ms = t1.elapsed().as_secs_f64() * 1e3;
         let decision = ep.navigator().pending().expect("a decision is pending");
         let action = decision.action;
-        if let Some(b) = bag.as_mut() {
-            b.ticks(&drv.take_ticks())
-                .and_then(|()| b.decision(drv.time_ns(), i as u32, decision))
-                .map_err(|e| format!("recording: {e}"))?;
-        }
+        record(&mut bag, &mut res.warnings, |b| {
+            b.ticks(&drv.take_ticks())?;
+            b.decision(drv.time_ns(), i as u32, decision)
+        });
         ep.started();
         let out = drv.execute(action);
-        if let Some(b) = bag.as_mut() {
-            b.ticks(&drv.take_ticks())
-                .map_err(|e| format!("recording: {e}"))?;
-        }
+        record(&mut bag, &mut res.warnings, |b| b.ticks(&drv.take_ticks()));
         res.reverse_failures += out.reverse_failed as usize;
         // The driver keeps only the frames taken before a bump, as the loop wants.
         for f in out.frames {
@@ -149,11 +180,10 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
         bumps.push(rec.bumped);
         // Reference policies have no probabilities: their bumps weigh 1 in L_W.
         p_taken.push(rec.bump_weight());
-        if let Some(b) = bag.as_mut() {
+        record(&mut bag, &mut res.warnings, |b| {
             let w = windows(&bumps, &p_taken, WINDOW);
             b.episode(drv.time_ns(), &rec, w.last(), train_ms, predict_ms)
-                .map_err(|e| format!("recording: {e}"))?;
-        }
+        });
 
         // The next decision's images: the later half of this move's frames, or, after a
         // reverse or a recovery turn, frames taken standing at the new pose.
@@ -161,10 +191,9 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
             Next::Decide(imgs) => imgs,
             Next::Wait => still_images(&mut drv, &mut ep),
             Next::Recover(angle) => {
-                if let Some(b) = bag.as_mut() {
+                record(&mut bag, &mut res.warnings, |b| {
                     b.recovery(drv.time_ns(), ep.navigator().episode() as u32)
-                        .map_err(|e| format!("recording: {e}"))?;
-                }
+                });
                 drv.recover(angle);
                 ep.recovery_done();
                 res.recoveries += 1;
@@ -207,11 +236,8 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
         }
         progress();
     }
-    if let Some(mut b) = bag.take() {
-        b.ticks(&drv.take_ticks())
-            .map_err(|e| format!("recording: {e}"))?;
-        b.finish().map_err(|e| format!("recording: {e}"))?;
-    }
+    record(&mut bag, &mut res.warnings, |b| b.ticks(&drv.take_ticks()));
+    finish_recording(&mut bag, &mut res.warnings);
     let w = windows(&bumps, &p_taken, WINDOW);
     res.l_nw_windows = w.iter().map(|x| x.l_nw).collect();
     res.l_w_windows = w.iter().map(|x| x.l_w).collect();
