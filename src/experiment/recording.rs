@@ -1,7 +1,8 @@
 //! An MCAP recording of one experiment run (`radae-nav experiment --record MODEL:SEED`): a
 //! rosbag2 bag directory (metadata.yaml + one .mcap) holding what the nodes would have
-//! published on the same run, under the same topic names, so Foxglove, the ROS 2 bag tools,
-//! PyPI `rosbags` and `radae-nav replay` open it like a bag of the robot.
+//! published on the same run, under the same topic names, in the form Foxglove and the ROS 2
+//! bag tools read (checked with PyPI `rosbags` and `mcap`); `radae-nav replay` opens it like
+//! a bag of the robot.
 //!
 //! | topic | type | rate |
 //! |---|---|---|
