@@ -26,13 +26,7 @@ use std::process::Command;
 const EPISODES: usize = 60;
 
 fn topic<M: Message>(name: &str) -> TopicInfo {
-    TopicInfo {
-        name: name.into(),
-        type_name: radae_nav::bag::long_type(M::TYPE_NAME),
-        definition: M::ROS2_DEFINITION.into(),
-        type_hash: String::new(),
-        qos: vec![OfferedQos::default()],
-    }
+    TopicInfo::of::<M>(name, OfferedQos::default())
 }
 
 /// A random-policy run in the indoor world, as the nodes would publish it. Returns the bumps.

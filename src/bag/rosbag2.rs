@@ -107,6 +107,19 @@ pub struct TopicInfo {
     pub qos: Vec<OfferedQos>,
 }
 
+impl TopicInfo {
+    /// A topic of our own type `M` (its ROS 2 definition as the schema), offered with `qos`.
+    pub fn of<M: crate::ros::Message>(name: &str, qos: OfferedQos) -> TopicInfo {
+        TopicInfo {
+            name: name.into(),
+            type_name: super::long_type(M::TYPE_NAME),
+            definition: M::ROS2_DEFINITION.into(),
+            type_hash: String::new(),
+            qos: vec![qos],
+        }
+    }
+}
+
 /// The offered QoS profiles as one YAML string (the MCAP channel metadata form).
 pub fn qos_yaml(qos: &[OfferedQos]) -> String {
     if qos.is_empty() {

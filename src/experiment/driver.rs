@@ -14,6 +14,8 @@ use crate::sim::{GroundTruth, Simulator};
 
 /// Laser period: the control loop ticks once per scan (40 Hz, section 5).
 pub const TICK: f64 = 1.0 / 40.0;
+/// [`TICK`] in nanoseconds, exact: the stamps of a recording are multiples of it.
+pub const TICK_NS: u64 = 25_000_000;
 /// Learning frames are taken every 4th tick: 10 Hz (section 5's downsampling).
 pub const FRAME_EVERY: u32 = 4;
 /// A move (with its reverse) is abandoned after this much sim time.
@@ -113,7 +115,7 @@ impl SimDriver {
 
     /// Sim time of the last tick, in nanoseconds: exact multiples of [`TICK`], for stamps.
     pub fn time_ns(&self) -> u64 {
-        self.ticks * 25_000_000
+        self.ticks * TICK_NS
     }
 
     /// The learning frame of a frame tick if the loop wants one (`learned`), and the

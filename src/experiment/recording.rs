@@ -27,9 +27,9 @@
 //! The bag is written under `OUT/.partial/` and moved into place when finished, so a
 //! crashed run never leaves a half bag under the final name.
 
-use super::driver::TickRecord;
+use super::driver::{TickRecord, TICK_NS};
 use crate::bag::rosbag2::{BagWriter, OfferedQos, TopicInfo};
-use crate::bag::{long_type, BagError};
+use crate::bag::BagError;
 use crate::geometry::Pose2D;
 use crate::nav::metrics::WindowMetrics;
 use crate::nav::{Decision, EpisodeRecord};
@@ -68,16 +68,13 @@ struct Channels {
 }
 
 fn topic<M: Message>(name: &str, durability: &'static str) -> TopicInfo {
-    TopicInfo {
-        name: name.into(),
-        type_name: long_type(M::TYPE_NAME),
-        definition: M::ROS2_DEFINITION.into(),
-        type_hash: String::new(),
-        qos: vec![OfferedQos {
+    TopicInfo::of::<M>(
+        name,
+        OfferedQos {
             durability,
             ..OfferedQos::default()
-        }],
-    }
+        },
+    )
 }
 
 /// Writes one run's bag (see the module documentation).
@@ -164,7 +161,7 @@ impl RunRecorder {
     /// The ticks a move, a reverse or a wait gave ([`super::driver::SimDriver::take_ticks`]).
     pub fn ticks(&mut self, ticks: &[TickRecord]) -> Result<(), BagError> {
         for t in ticks {
-            let ns = t.tick * 25_000_000;
+            let ns = t.tick * TICK_NS;
             let stamp = Time::from_nanos(ns as i64);
             if let Some(f) = &t.frame {
                 let mut scan = convert::laser_scan_to_msg(&f.scan, "laser");
