@@ -19,7 +19,7 @@
 
 use radae_nav::learn::model::Model;
 use radae_nav::learn::{checkpoint, Adaptation, Learner, TrainReport};
-use radae_nav::nav::episode::{EpisodeLoop, Next, Phase};
+use radae_nav::nav::episode::{EpisodeLoop, Next};
 use radae_nav::nav::metrics::{windows, WINDOW};
 use radae_nav::nav::select::SelectionConfig;
 use radae_nav::nav::{EpisodeRecord, NavConfig, Navigator};
@@ -28,6 +28,7 @@ use radae_nav::ros::msg::radae_nav::{
     BumpEvent, EpisodeResult, MoveCommand, MoveStatus, NavAction, NetworkStatus,
 };
 use radae_nav::ros::msg::{diagnostic_msgs, sensor_msgs};
+use radae_nav::ros::nav::{AwaitedMove, StatusOutcome};
 use radae_nav::ros::{convert, Node, Publisher, Qos, RosError};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -51,14 +52,6 @@ struct Dropped {
     image_too_small: u64,
     image_out_of_order: u64,
     stale_status: u64,
-}
-
-/// What the node waits for from safety_node.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Awaiting {
-    episode: u32,
-    mv: u8,
-    bumped: bool,
 }
 
 fn adaptation(a: Option<Adaptation>) -> (&'static str, i32) {
@@ -85,7 +78,7 @@ fn build_model(kind: &str, layers: usize, seed: u64) -> Result<Model, RosError> 
 struct Radae {
     model: Model,
     ep: EpisodeLoop,
-    awaiting: Option<Awaiting>,
+    awaiting: Option<AwaitedMove>,
     /// Frames stamped before this (sim or ROS time, s) belong to an earlier phase.
     frames_after: f64,
     last_frame: Option<f64>,
@@ -229,11 +222,7 @@ fn run() -> Result<(), RosError> {
                 let episode = st.ep.navigator().episode() as u32;
                 if let Some(angle) = recover.take() {
                     node.info(format!("trapped: recovery turn of {angle:.2} rad"));
-                    st.awaiting = Some(Awaiting {
-                        episode,
-                        mv: MoveCommand::MOVE_RECOVERY,
-                        bumped: false,
-                    });
+                    st.awaiting = Some(AwaitedMove::new(episode, MoveCommand::MOVE_RECOVERY));
                     commands.publish(MoveCommand {
                         header: convert::header(node.now(), "base_link"),
                         episode,
@@ -246,11 +235,7 @@ fn run() -> Result<(), RosError> {
                     let msg = radae_nav::ros::nav::nav_action(node.now(), episode, d);
                     let mv = msg.r#move;
                     actions.publish(msg)?;
-                    st.awaiting = Some(Awaiting {
-                        episode,
-                        mv,
-                        bumped: false,
-                    });
+                    st.awaiting = Some(AwaitedMove::new(episode, mv));
                     st.ep.started();
                     st.frames_after = node.now().as_secs();
                     commands.publish(MoveCommand {
@@ -343,51 +328,47 @@ fn on_status(
         st.dropped.stale_status += 1;
         return Ok(None);
     };
-    if s.episode != aw.episode || s.r#move != aw.mv {
-        st.dropped.stale_status += 1;
-        node.debug(format!(
-            "status for episode {} move {} ignored (awaiting {} {})",
-            s.episode, s.r#move, aw.episode, aw.mv
-        ));
-        return Ok(None);
-    }
-    let (ended, aborted) = match s.status {
-        MoveStatus::STATUS_BUMPED => {
-            aw.bumped = true;
-            st.awaiting = Some(aw);
-            st.ep.on_bump();
-            (false, false)
-        }
-        MoveStatus::STATUS_COMPLETED
-        | MoveStatus::STATUS_REVERSE_FINISHED
-        | MoveStatus::STATUS_REVERSE_FAILED => (true, false),
-        MoveStatus::STATUS_ABORTED => {
-            node.warn(format!(
-                "move of episode {} aborted: {}",
-                s.episode, s.detail
+    let (bumped, aborted) = match aw.on_status(&mut st.ep, s) {
+        StatusOutcome::Stale => {
+            st.dropped.stale_status += 1;
+            node.debug(format!(
+                "status for episode {} move {} ignored (awaiting {} {})",
+                s.episode, s.r#move, aw.episode, aw.mv
             ));
-            (true, true)
+            return Ok(None);
         }
-        MoveStatus::STATUS_WAITING => {
+        StatusOutcome::Bumped => {
+            st.awaiting = Some(aw);
+            return Ok(None);
+        }
+        StatusOutcome::Waiting => {
             node.warn(format!("safety layer holding: {}", s.detail));
-            (false, false)
+            return Ok(None);
         }
-        other => {
+        StatusOutcome::Unknown(other) => {
             node.warn(format!("unknown move status {other}: ignored"));
-            (false, false)
+            return Ok(None);
         }
+        StatusOutcome::Recovered => {
+            if s.status == MoveStatus::STATUS_ABORTED {
+                node.warn(format!("recovery turn aborted: {}", s.detail));
+            }
+            st.awaiting = None;
+            st.frames_after = s.header.stamp.as_secs();
+            return Ok(None);
+        }
+        StatusOutcome::Ended { bumped, aborted } => (bumped, aborted),
     };
-    if !ended {
-        return Ok(None);
+    if aborted {
+        node.warn(format!(
+            "move of episode {} aborted: {}",
+            s.episode, s.detail
+        ));
     }
     st.awaiting = None;
     st.frames_after = s.header.stamp.as_secs();
-    if aw.mv == MoveCommand::MOVE_RECOVERY || st.ep.phase() == Phase::Recovering {
-        st.ep.recovery_done();
-        return Ok(None);
-    }
     let t0 = Instant::now();
-    let (rec, next) = st.ep.finish(Some(&mut st.model), aw.bumped, aborted);
+    let (rec, next) = st.ep.finish(Some(&mut st.model), bumped, aborted);
     let train_ms = t0.elapsed().as_secs_f64() * 1e3;
     if let Some(r) = &rec.report {
         st.last_report = r.clone();

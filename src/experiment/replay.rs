@@ -8,7 +8,8 @@
 //! (`MoveCommand::MOVE_RECOVERY`) are not episodes. Camera images (`sensor_msgs/Image`) taken during a move, at 10 Hz, and those
 //! taken standing still before a move, give each decision's images as in the in-process
 //! experiment: the later half of the previous move's frames when it completed, else the
-//! frames taken standing at the pose. The learner (the same [`Navigator`] and
+//! latest batch of frames taken standing at the pose. Which frames those are is decided
+//! by the same [`EpisodeLoop`] and status reading ([`AwaitedMove`]) as `radae_node`'s. The learner (the same [`Navigator`] and
 //! [`Learner`] as everywhere) then predicts, is told the move that was actually taken, and is
 //! trained on its outcome; its probabilities weight L_W.
 
@@ -17,18 +18,18 @@ use super::results::{summarize, EpisodeRow, Results, RunResult};
 use crate::action::{Action, NUM_ACTIONS};
 use crate::bag::reader::{messages, BagMessage};
 use crate::learn::{Adaptation, Learner};
+use crate::nav::episode::{EpisodeLoop, Next, STILL_FRAMES};
 use crate::nav::metrics::{windows, WINDOW};
-use crate::nav::navigator::decision_images;
 use crate::nav::{NavConfig, Navigator};
 use crate::preprocess::{preprocess, Observation, PixelFormat};
 use crate::ros::convert;
 use crate::ros::msg::radae_nav::{BumpEvent, MoveCommand, MoveStatus, NavAction};
 use crate::ros::msg::sensor_msgs::Image;
+use crate::ros::nav::{AwaitedMove, StatusOutcome};
+use std::collections::VecDeque;
 use std::path::Path;
 use std::time::Instant;
 
-/// Frames a decision made standing still is based on (as in the experiment: one batch).
-const STILL_FRAMES: usize = 5;
 /// Learning frames are taken at 10 Hz whatever the camera's rate.
 const FRAME_PERIOD_NS: u64 = 100_000_000;
 
@@ -117,42 +118,44 @@ impl ReplayReport {
     }
 }
 
-#[derive(Debug, PartialEq)]
-enum Phase {
-    /// Standing: images are still frames for the next decision.
-    Standing,
-    /// Executing a move: images are the move's frames.
-    Moving,
-    /// Reversing after a bump: images are not used.
-    Reversing,
-}
-
-/// Rebuilds the episodes from the bag's messages (in time order).
+/// Rebuilds the episodes from the bag's messages (in time order) with the same
+/// [`EpisodeLoop`] and [`AwaitedMove`] as `radae_node`, so a decision's images are the ones
+/// the robot chose from. The bag's recovery turns are the truth: the loop's own trap rule is
+/// off (the recording robot's may have been another).
 struct Episodes {
     image_topic: Option<String>,
-    phase: Phase,
+    ep: EpisodeLoop,
+    awaited: Option<AwaitedMove>,
     current: Option<RecordedEpisode>,
-    move_frames: Vec<Observation>,
-    still: Vec<Observation>,
-    /// The last completed move's frames (decision images for the next one).
-    last_move_frames: Vec<Observation>,
-    last_bumped: bool,
+    /// Images of the next decision, once the loop has them.
+    pending: Option<Vec<Observation>>,
+    /// The latest frames, for a decision the bag gave the loop no frames for (a bag that
+    /// starts mid-run, a move right after a recovery turn).
+    recent: VecDeque<Observation>,
     last_frame_ns: Option<u64>,
     done: Vec<RecordedEpisode>,
     images_used: u64,
     bad: u64,
 }
 
+/// The loop needs no learner to say which frames are a decision's.
+type NoLearner = dyn Learner;
+
 impl Episodes {
-    fn new(image_topic: Option<String>) -> Self {
+    fn new(image_topic: Option<String>, batch: usize) -> Self {
+        let cfg = NavConfig {
+            batch_size: batch,
+            trap_bumps: 0,
+            ..NavConfig::default()
+        };
+        let nav = Navigator::new(cfg.validate().expect("the default loop is valid"), 0);
         Episodes {
             image_topic,
-            phase: Phase::Standing,
+            ep: EpisodeLoop::new(nav),
+            awaited: None,
             current: None,
-            move_frames: Vec::new(),
-            still: Vec::new(),
-            last_move_frames: Vec::new(),
-            last_bumped: true,
+            pending: None,
+            recent: VecDeque::with_capacity(STILL_FRAMES + 1),
             last_frame_ns: None,
             done: Vec::new(),
             images_used: 0,
@@ -160,19 +163,7 @@ impl Episodes {
         }
     }
 
-    fn decision_images(&self, batch: usize) -> Vec<Observation> {
-        if !self.last_bumped && self.last_move_frames.len() >= batch {
-            decision_images(&self.last_move_frames, batch)
-        } else if !self.still.is_empty() {
-            self.still.clone()
-        } else {
-            // No still frames (e.g. a bag started mid-run): the latest frames there are.
-            let n = self.last_move_frames.len();
-            self.last_move_frames[n.saturating_sub(batch)..].to_vec()
-        }
-    }
-
-    fn start(&mut self, episode: u32, mv: u8, probs: [f32; NUM_ACTIONS], batch: usize) {
+    fn start(&mut self, episode: u32, mv: u8, probs: [f32; NUM_ACTIONS]) {
         if self.current.as_ref().is_some_and(|c| c.episode == episode)
             || self.done.last().is_some_and(|c| c.episode == episode)
         {
@@ -187,42 +178,50 @@ impl Episodes {
         }
         if mv == MoveCommand::MOVE_RECOVERY {
             // A recovery turn is not an episode; the frames after it are still frames.
+            self.ep.recovery_started();
+            self.awaited = Some(AwaitedMove::new(episode, mv));
             return;
         }
         let Some(action) = Action::from_index(mv as usize) else {
             self.bad += 1;
             return;
         };
-        // A move that never reported its end is dropped: its outcome is unknown.
+        let images = self
+            .pending
+            .take()
+            .unwrap_or_else(|| self.recent.iter().cloned().collect());
+        self.ep.decide::<NoLearner>(None, images.clone());
+        self.ep.started();
+        self.awaited = Some(AwaitedMove::new(episode, mv));
+        // A move that never reports its end is dropped: its outcome is unknown.
         self.current = Some(RecordedEpisode {
             episode,
             action,
             recorded_probs: probs,
             bumped: false,
-            images: self.decision_images(batch),
+            images,
         });
-        self.move_frames.clear();
-        self.phase = Phase::Moving;
     }
 
-    /// The current move ended; `aborted`: without a result (timed out, refused), which is
-    /// an episode that did not bump, followed by still frames (as [`EpisodeLoop::finish`]).
-    ///
-    /// [`EpisodeLoop::finish`]: crate::nav::episode::EpisodeLoop::finish
-    fn end(&mut self, bumped: bool, aborted: bool) {
-        let Some(mut e) = self.current.take() else {
+    fn status(&mut self, s: &MoveStatus) {
+        let Some(aw) = self.awaited.as_mut() else {
             return;
         };
-        e.bumped = bumped;
-        self.last_bumped = bumped || aborted;
-        self.last_move_frames = std::mem::take(&mut self.move_frames);
-        self.still.clear();
-        self.phase = if bumped {
-            Phase::Reversing
-        } else {
-            Phase::Standing
-        };
-        self.done.push(e);
+        match aw.on_status(&mut self.ep, s) {
+            StatusOutcome::Ended { bumped, aborted } => {
+                self.awaited = None;
+                let (_, next) = self.ep.finish::<NoLearner>(None, bumped, aborted);
+                if let Next::Decide(images) = next {
+                    self.pending = Some(images);
+                }
+                if let Some(mut e) = self.current.take() {
+                    e.bumped = bumped;
+                    self.done.push(e);
+                }
+            }
+            StatusOutcome::Recovered => self.awaited = None,
+            _ => {}
+        }
     }
 
     fn image(&mut self, m: &BagMessage) {
@@ -250,56 +249,39 @@ impl Episodes {
         };
         self.last_frame_ns = Some(m.time_ns);
         self.images_used += 1;
-        match self.phase {
-            Phase::Moving => self.move_frames.push(obs),
-            Phase::Standing => {
-                self.still.push(obs);
-                if self.still.len() > STILL_FRAMES {
-                    self.still.remove(0);
-                }
-            }
-            Phase::Reversing => {}
+        if self.recent.len() == STILL_FRAMES {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(obs.clone());
+        if let Next::Decide(images) = self.ep.on_frame(obs) {
+            self.pending = Some(images);
         }
     }
 
-    fn feed(&mut self, m: &BagMessage, batch: usize) {
+    fn feed(&mut self, m: &BagMessage) {
         let bad = |s: &mut Self| s.bad += 1;
         if m.is::<Image>() {
             self.image(m);
         } else if m.is::<NavAction>() {
             match m.decode::<NavAction>() {
-                Ok(a) => self.start(a.episode, a.r#move, a.probabilities, batch),
+                Ok(a) => self.start(a.episode, a.r#move, a.probabilities),
                 Err(_) => bad(self),
             }
         } else if m.is::<MoveCommand>() {
             match m.decode::<MoveCommand>() {
-                Ok(c) => self.start(c.episode, c.r#move, [f32::NAN; NUM_ACTIONS], batch),
+                Ok(c) => self.start(c.episode, c.r#move, [f32::NAN; NUM_ACTIONS]),
                 Err(_) => bad(self),
             }
         } else if m.is::<MoveStatus>() {
             match m.decode::<MoveStatus>() {
-                Ok(s) => {
-                    let ours = self
-                        .current
-                        .as_ref()
-                        .is_some_and(|c| c.episode == s.episode);
-                    match s.status {
-                        MoveStatus::STATUS_COMPLETED if ours => self.end(false, false),
-                        MoveStatus::STATUS_BUMPED if ours => self.end(true, false),
-                        MoveStatus::STATUS_ABORTED if ours => self.end(false, true),
-                        MoveStatus::STATUS_REVERSE_FINISHED | MoveStatus::STATUS_REVERSE_FAILED => {
-                            self.phase = Phase::Standing
-                        }
-                        _ => {}
-                    }
-                }
+                Ok(s) => self.status(&s),
                 Err(_) => bad(self),
             }
-        } else if m.is::<BumpEvent>() && self.phase == Phase::Moving {
-            if m.decode::<BumpEvent>().is_ok() {
-                self.end(true, false);
-            } else {
-                bad(self);
+        } else if m.is::<BumpEvent>() {
+            // As radae_node: a bump stops the frames; the move's statuses give its outcome.
+            match m.decode::<BumpEvent>() {
+                Ok(_) => self.ep.on_bump(),
+                Err(_) => bad(self),
             }
         }
     }
@@ -339,14 +321,14 @@ pub fn read_episodes(
     batch: usize,
 ) -> Result<BagEpisodes, String> {
     let topic = choose_image_topic(path, image_topic)?;
-    let mut eps = Episodes::new(topic);
+    let mut eps = Episodes::new(topic, batch);
     let mut count = 0u64;
     let mut warning = None;
     for m in messages(path).map_err(|e| e.to_string())? {
         match m {
             Ok(m) => {
                 count += 1;
-                eps.feed(&m, batch);
+                eps.feed(&m);
             }
             Err(e) => {
                 warning = Some(format!("reading stopped after {count} messages: {e}"));
@@ -481,7 +463,7 @@ mod tests {
 
     #[test]
     fn episodes_from_messages() {
-        let mut e = Episodes::new(None);
+        let mut e = Episodes::new(None, 5);
         let mut t = 0u64;
         let mut next = || {
             t += 100_000_000;
@@ -490,7 +472,7 @@ mod tests {
         // Standing frames, then move 0 (straight) completes with 12 frames, then move 1
         // (left) bumps; frames while reversing are ignored.
         for v in 0..7 {
-            e.feed(&msg("/camera/image_raw", next(), &image(v)), 5);
+            e.feed(&msg("/camera/image_raw", next(), &image(v)));
         }
         let a = |ep, mv| NavAction {
             episode: ep,
@@ -498,37 +480,40 @@ mod tests {
             probabilities: [0.1, 0.2, 0.3],
             ..Default::default()
         };
-        let st = |ep, s| MoveStatus {
+        // A status names its move as well as its episode (as safety_node's do).
+        let st = |ep, mv, s| MoveStatus {
             episode: ep,
+            r#move: mv,
             status: s,
             ..Default::default()
         };
-        e.feed(&msg("/action", next(), &a(0, 1)), 5);
+        e.feed(&msg("/action", next(), &a(0, 1)));
         for v in 10..22 {
-            e.feed(&msg("/camera/image_raw", next(), &image(v)), 5);
+            e.feed(&msg("/camera/image_raw", next(), &image(v)));
         }
-        e.feed(&msg("/move_status", next(), &st(0, 0)), 5);
-        e.feed(&msg("/action", next(), &a(1, 0)), 5);
-        e.feed(&msg("/action", next(), &a(1, 0)), 5); // repeated: ignored
-        e.feed(&msg("/move_status", next(), &st(1, 1)), 5);
-        e.feed(&msg("/camera/image_raw", next(), &image(99)), 5);
-        e.feed(&msg("/move_status", next(), &st(1, 2)), 5);
+        e.feed(&msg("/move_status", next(), &st(0, 1, 0)));
+        e.feed(&msg("/action", next(), &a(1, 0)));
+        e.feed(&msg("/action", next(), &a(1, 0))); // repeated: ignored
+        e.feed(&msg("/move_status", next(), &st(1, 0, 1)));
+        e.feed(&msg("/camera/image_raw", next(), &image(99)));
+        e.feed(&msg("/move_status", next(), &st(1, 0, 2)));
         assert_eq!(e.done.len(), 2);
         let (a0, a1) = (&e.done[0], &e.done[1]);
         assert_eq!((a0.action, a0.bumped), (Action::Straight, false));
-        assert_eq!(a0.images.len(), 5, "the last 5 standing frames");
-        assert_eq!(a0.images[0].pixels()[0], 2);
+        // The first batch of standing frames: radae_node decides as soon as it has one.
+        assert_eq!(a0.images.len(), 5);
+        assert_eq!(a0.images[0].pixels()[0], 0);
         assert_eq!((a1.action, a1.bumped), (Action::Left, true));
         // 12 frames -> 2 whole batches -> the later one.
         assert_eq!(a1.images.len(), 5);
         assert_eq!(a1.images[0].pixels()[0], 17);
-        assert_eq!(e.phase, Phase::Standing);
+        assert_eq!(e.ep.phase(), crate::nav::episode::Phase::Still);
         assert_eq!(e.bad, 0);
     }
 
     #[test]
     fn recovery_turns_are_not_episodes_and_aborted_moves_are() {
-        let mut e = Episodes::new(None);
+        let mut e = Episodes::new(None, 5);
         let mut t = 0u64;
         let mut next = || {
             t += 100_000_000;
@@ -546,30 +531,21 @@ mod tests {
             ..Default::default()
         };
         for v in 0..5 {
-            e.feed(&msg("/camera/image_raw", next(), &image(v)), 5);
+            e.feed(&msg("/camera/image_raw", next(), &image(v)));
         }
-        e.feed(&msg("/cmd", next(), &cmd(0, 1)), 5);
+        e.feed(&msg("/cmd", next(), &cmd(0, 1)));
         for v in 10..22 {
-            e.feed(&msg("/camera/image_raw", next(), &image(v)), 5);
+            e.feed(&msg("/camera/image_raw", next(), &image(v)));
         }
         // Aborted: an episode without a bump, and the next decision waits for still frames.
-        e.feed(
-            &msg("/st", next(), &st(0, 1, MoveStatus::STATUS_ABORTED)),
-            5,
-        );
-        e.feed(&msg("/cmd", next(), &cmd(1, MoveCommand::MOVE_RECOVERY)), 5);
+        e.feed(&msg("/st", next(), &st(0, 1, MoveStatus::STATUS_ABORTED)));
+        e.feed(&msg("/cmd", next(), &cmd(1, MoveCommand::MOVE_RECOVERY)));
         for v in 30..40 {
-            e.feed(&msg("/camera/image_raw", next(), &image(v)), 5);
+            e.feed(&msg("/camera/image_raw", next(), &image(v)));
         }
-        e.feed(
-            &msg("/st", next(), &st(1, 3, MoveStatus::STATUS_COMPLETED)),
-            5,
-        );
-        e.feed(&msg("/cmd", next(), &cmd(1, 2)), 5);
-        e.feed(
-            &msg("/st", next(), &st(1, 2, MoveStatus::STATUS_COMPLETED)),
-            5,
-        );
+        e.feed(&msg("/st", next(), &st(1, 3, MoveStatus::STATUS_COMPLETED)));
+        e.feed(&msg("/cmd", next(), &cmd(1, 2)));
+        e.feed(&msg("/st", next(), &st(1, 2, MoveStatus::STATUS_COMPLETED)));
         assert_eq!(e.bad, 0, "a recovery command is not undecodable");
         assert_eq!(e.done.len(), 2);
         assert!(!e.done[0].bumped);

@@ -184,6 +184,14 @@ impl EpisodeLoop {
         (rec, Next::Decide(decision_images(&frames, batch)))
     }
 
+    /// A recovery turn began that this loop did not ask for (the robot of a bag being
+    /// replayed, whose trap rule may differ): frames are ignored until
+    /// [`EpisodeLoop::recovery_done`].
+    pub fn recovery_started(&mut self) {
+        self.phase = Phase::Recovering;
+        self.frames.clear();
+    }
+
     /// The recovery turn ended (however it ended): collect still frames afresh.
     pub fn recovery_done(&mut self) {
         self.nav.recovered();

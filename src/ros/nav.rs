@@ -21,7 +21,8 @@
 use super::convert::header;
 use super::msg::builtin_interfaces::Time;
 use super::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
-use super::msg::radae_nav::{BumpEvent, EpisodeResult, MoveStatus, NavAction};
+use super::msg::radae_nav::{BumpEvent, EpisodeResult, MoveCommand, MoveStatus, NavAction};
+use crate::nav::episode::{EpisodeLoop, Phase};
 use crate::nav::metrics::WindowMetrics;
 use crate::nav::select::SelectionRule;
 use crate::nav::{Decision, EpisodeRecord};
@@ -122,6 +123,83 @@ pub fn event_messages(ev: &SafetyEvent, episode: u32, mv: u8, stamp: Time) -> Ev
     }
 }
 
+/// The move a navigator waits on: `radae_node`'s own, or the robot's in a bag that
+/// `radae-nav replay` reads. [`AwaitedMove::on_status`] is the one reading of
+/// `radae/move_status` into Algorithm 1's events ([`EpisodeLoop`]), so the node and the
+/// replay cannot read a status differently.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AwaitedMove {
+    /// Episode number of the move.
+    pub episode: u32,
+    /// Its MoveCommand `move` code (MOVE_LEFT .. MOVE_RECOVERY).
+    pub mv: u8,
+    /// Whether a BUMPED status came for it (the reverse then runs until its end).
+    pub bumped: bool,
+}
+
+/// What one MoveStatus meant for the awaited move ([`AwaitedMove::on_status`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StatusOutcome {
+    /// For another episode or move: ignored.
+    Stale,
+    /// The move bumped and the robot reverses; [`EpisodeLoop::on_bump`] was called.
+    Bumped,
+    /// The safety layer holds the move (STATUS_WAITING); it goes on later.
+    Waiting,
+    /// A status code this package does not know: ignored.
+    Unknown(u8),
+    /// The recovery turn ended; [`EpisodeLoop::recovery_done`] was called.
+    Recovered,
+    /// The move ended (completed, reverse finished or failed, or aborted): the caller
+    /// ends the episode with [`EpisodeLoop::finish`]`(learner, bumped, aborted)`.
+    Ended {
+        /// The move bumped.
+        bumped: bool,
+        /// It ended without a result (timed out, refused).
+        aborted: bool,
+    },
+}
+
+impl AwaitedMove {
+    /// Waiting on move `mv` (MOVE_*) of `episode`, not bumped yet.
+    pub fn new(episode: u32, mv: u8) -> Self {
+        AwaitedMove {
+            episode,
+            mv,
+            bumped: false,
+        }
+    }
+
+    /// Applies status `s` to the loop `ep`. A bumped move ends when its reverse does, so
+    /// the frames taken while reversing never label a decision.
+    pub fn on_status(&mut self, ep: &mut EpisodeLoop, s: &MoveStatus) -> StatusOutcome {
+        if s.episode != self.episode || s.r#move != self.mv {
+            return StatusOutcome::Stale;
+        }
+        let aborted = match s.status {
+            MoveStatus::STATUS_BUMPED => {
+                self.bumped = true;
+                ep.on_bump();
+                return StatusOutcome::Bumped;
+            }
+            MoveStatus::STATUS_COMPLETED
+            | MoveStatus::STATUS_REVERSE_FINISHED
+            | MoveStatus::STATUS_REVERSE_FAILED => false,
+            MoveStatus::STATUS_ABORTED => true,
+            MoveStatus::STATUS_WAITING => return StatusOutcome::Waiting,
+            other => return StatusOutcome::Unknown(other),
+        };
+        if self.mv == MoveCommand::MOVE_RECOVERY || ep.phase() == Phase::Recovering {
+            ep.recovery_done();
+            return StatusOutcome::Recovered;
+        }
+        StatusOutcome::Ended {
+            bumped: self.bumped,
+            aborted,
+        }
+    }
+}
+
 /// The EpisodeResult of `rec`: its outcome, its weight in L_W, and the last complete
 /// window's L_NW and L_W (NaN before the first window closes).
 pub fn episode_result(
@@ -206,6 +284,78 @@ mod tests {
             Time::from_secs(1.0),
         );
         assert_eq!(none, EventMessages::default());
+    }
+
+    #[test]
+    fn statuses_end_a_bumped_move_with_its_reverse() {
+        use crate::nav::episode::Next;
+        use crate::nav::{NavConfig, Navigator};
+        use crate::preprocess::{Observation, INPUT_DIM};
+        type L = crate::learn::model::Model;
+        let mut ep = EpisodeLoop::new(Navigator::new(NavConfig::default().validate().unwrap(), 1));
+        let frame = || Observation::from_pixels(vec![7; INPUT_DIM]).unwrap();
+        let imgs = (0..5).map(|_| frame()).collect();
+        ep.decide::<L>(None, imgs);
+        ep.started();
+        let st = |episode, mv, status| MoveStatus {
+            episode,
+            r#move: mv,
+            status,
+            ..Default::default()
+        };
+        let mut aw = AwaitedMove::new(0, MoveCommand::MOVE_STRAIGHT);
+        let stale = st(1, MoveCommand::MOVE_STRAIGHT, MoveStatus::STATUS_COMPLETED);
+        assert_eq!(aw.on_status(&mut ep, &stale), StatusOutcome::Stale);
+        let other_move = st(0, MoveCommand::MOVE_LEFT, MoveStatus::STATUS_COMPLETED);
+        assert_eq!(aw.on_status(&mut ep, &other_move), StatusOutcome::Stale);
+        let bumped = st(0, MoveCommand::MOVE_STRAIGHT, MoveStatus::STATUS_BUMPED);
+        assert_eq!(aw.on_status(&mut ep, &bumped), StatusOutcome::Bumped);
+        assert!(aw.bumped);
+        assert_eq!(
+            ep.phase(),
+            Phase::Bumped,
+            "frames while reversing are not kept"
+        );
+        assert_eq!(ep.on_frame(frame()), Next::Wait);
+        let held = st(0, MoveCommand::MOVE_STRAIGHT, MoveStatus::STATUS_WAITING);
+        assert_eq!(aw.on_status(&mut ep, &held), StatusOutcome::Waiting);
+        assert_eq!(
+            aw.on_status(&mut ep, &st(0, MoveCommand::MOVE_STRAIGHT, 99)),
+            StatusOutcome::Unknown(99)
+        );
+        let back = st(
+            0,
+            MoveCommand::MOVE_STRAIGHT,
+            MoveStatus::STATUS_REVERSE_FINISHED,
+        );
+        assert_eq!(
+            aw.on_status(&mut ep, &back),
+            StatusOutcome::Ended {
+                bumped: true,
+                aborted: false
+            }
+        );
+        let (rec, _) = ep.finish::<L>(None, true, false);
+        assert!(rec.bumped);
+        // An aborted move ends unbumped and aborted; a recovery's end ends the recovery.
+        ep.decide::<L>(None, vec![frame()]);
+        ep.started();
+        let mut aw = AwaitedMove::new(1, MoveCommand::MOVE_RIGHT);
+        let abort = st(1, MoveCommand::MOVE_RIGHT, MoveStatus::STATUS_ABORTED);
+        assert_eq!(
+            aw.on_status(&mut ep, &abort),
+            StatusOutcome::Ended {
+                bumped: false,
+                aborted: true
+            }
+        );
+        ep.finish::<L>(None, false, true);
+        ep.recovery_started();
+        assert_eq!(ep.phase(), Phase::Recovering);
+        let mut aw = AwaitedMove::new(2, MoveCommand::MOVE_RECOVERY);
+        let done = st(2, MoveCommand::MOVE_RECOVERY, MoveStatus::STATUS_COMPLETED);
+        assert_eq!(aw.on_status(&mut ep, &done), StatusOutcome::Recovered);
+        assert_eq!(ep.phase(), Phase::Still);
     }
 
     #[test]
