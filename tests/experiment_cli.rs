@@ -74,6 +74,7 @@ fn short_experiment_writes_everything_and_is_deterministic() {
         "collisions.png",
         "growth.png",
         "time.png",
+        "trajectories.png",
     ] {
         let p = a.join(f);
         let len = std::fs::metadata(&p)
@@ -81,7 +82,12 @@ fn short_experiment_writes_everything_and_is_deterministic() {
             .len();
         assert!(len > 100, "{f} is {len} bytes");
     }
-    for png in ["collisions.png", "growth.png", "time.png"] {
+    for png in [
+        "collisions.png",
+        "growth.png",
+        "time.png",
+        "trajectories.png",
+    ] {
         let bytes = std::fs::read(a.join(png)).unwrap();
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{png} is a PNG");
     }

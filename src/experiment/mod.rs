@@ -3,7 +3,8 @@
 //!
 //! [`run`] is what `radae-nav experiment` does: load and check the world, run every model
 //! for every seed ([`runner::run_all`]), summarise ([`results::summarize`]) and write
-//! results.json, episodes.csv, collisions.png, growth.png and time.png ([`output`]); with
+//! results.json, episodes.csv, collisions.png, growth.png, time.png and trajectories.png
+//! ([`output`]); with
 //! `--record`, one run's rosbag2 MCAP bag ([`recording`]). [`replay`] runs a learner on a
 //! recorded run.
 
@@ -45,6 +46,8 @@ pub fn run(cfg: &ExperimentConfig, out: &Path, progress: bool) -> Result<Results
         runs,
         summary,
     };
-    output::write_all(out, &res).map_err(|e| format!("writing {}: {e}", out.display()))?;
+    output::write_all(out, &res)
+        .and_then(|()| output::write_trajectories(out, &res, &world))
+        .map_err(|e| format!("writing {}: {e}", out.display()))?;
     Ok(res)
 }

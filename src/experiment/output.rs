@@ -1,9 +1,13 @@
 //! Writes an experiment's results: results.json, episodes.csv and the PNG figures.
 
-use super::plots::{line_chart, Chart, Series};
+use super::plots::{
+    color_name, line_chart, map_panels, Chart, MapOutline, MapPanel, Series, Track,
+};
 use super::results::{episodes_csv, Results, RunResult};
 use crate::fsutil::write_atomic;
+use crate::sim::World;
 use std::io;
+use std::ops::Range;
 use std::path::Path;
 
 /// Mean over the runs of `(model, layers)` of a per-window series.
@@ -140,4 +144,107 @@ pub fn write_all(dir: &Path, res: &Results) -> io::Result<()> {
         &time,
     )?;
     Ok(())
+}
+
+/// The world's walls and obstacles as [`map_panels`] draws them.
+pub fn outline(world: &World) -> MapOutline {
+    MapOutline {
+        segments: world
+            .segments
+            .iter()
+            .map(|s| ((s.a.x, s.a.y), (s.b.x, s.b.y)))
+            .collect(),
+        circles: world
+            .circles
+            .iter()
+            .map(|c| ((c.c.x, c.c.y), c.r))
+            .collect(),
+    }
+}
+
+/// The early and late stretches of episodes trajectories.png draws for a run of `n`:
+/// the paper's figure compares episodes 50-100 with 350-400 of 400, so `span` =
+/// min(50, n / 4) episodes from episode `span` on, and the last `span`.
+pub fn trajectory_windows(n: usize) -> (Range<usize>, Range<usize>) {
+    if n == 0 {
+        return (0..0, 0..0);
+    }
+    let span = (n / 4).clamp(1, 50);
+    (span..(2 * span).min(n), n.saturating_sub(span)..n)
+}
+
+/// Palette colours of trajectories.png's early and late tracks.
+const EARLY_COLOR: usize = 0;
+const LATE_COLOR: usize = 2;
+
+/// Writes trajectories.png into `dir`: for the first seed of every policy, the robot's
+/// path over the map in an early and a late stretch ([`trajectory_windows`]), the poses it
+/// bumped from as crosses (the paper's trajectory figure). Runs without poses (a replay)
+/// are left out; with none, no file is written.
+pub fn write_trajectories(dir: &Path, res: &Results, world: &World) -> io::Result<()> {
+    let (early, late) = trajectory_windows(res.episodes);
+    let mut panels = Vec::new();
+    for (k, runs) in groups(res) {
+        let r = runs[0];
+        if r.rows.iter().all(|row| !row.pose[0].is_finite()) {
+            continue;
+        }
+        let mut tracks = Vec::new();
+        let mut counts = Vec::new();
+        for (w, color) in [(&early, EARLY_COLOR), (&late, LATE_COLOR)] {
+            // From the pose the window's first move started at: the previous episode's end.
+            let from = w.start.saturating_sub(1);
+            let rows = r.rows.get(from..w.end.min(r.rows.len())).unwrap_or(&[]);
+            let bumps: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|row| row.bumped && row.episode >= w.start)
+                .map(|row| (row.pose[0], row.pose[1]))
+                .collect();
+            counts.push(bumps.len());
+            tracks.push(Track {
+                points: rows.iter().map(|row| (row.pose[0], row.pose[1])).collect(),
+                bumps,
+                color,
+            });
+        }
+        panels.push(MapPanel {
+            title: format!(
+                "{k} seed {}: {} then {} bumps",
+                r.seed, counts[0], counts[1]
+            ),
+            tracks,
+        });
+    }
+    if panels.is_empty() {
+        return Ok(());
+    }
+    map_panels(
+        &dir.join("trajectories.png"),
+        &format!(
+            "Trajectories in {}: episodes {}-{} {}, {}-{} {}, bumps red crosses",
+            res.world,
+            early.start,
+            early.end,
+            color_name(EARLY_COLOR),
+            late.start,
+            late.end,
+            color_name(LATE_COLOR)
+        ),
+        &outline(world),
+        &panels,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trajectory_windows_follow_the_paper() {
+        assert_eq!(trajectory_windows(500), (50..100, 450..500));
+        assert_eq!(trajectory_windows(400), (50..100, 350..400));
+        assert_eq!(trajectory_windows(60), (15..30, 45..60));
+        assert_eq!(trajectory_windows(2), (1..2, 1..2));
+        assert_eq!(trajectory_windows(0), (0..0, 0..0));
+    }
 }
