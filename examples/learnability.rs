@@ -6,18 +6,16 @@
 //! cargo run --release --example learnability -- [world] [model] [episodes]
 use radae_nav::experiment::config::ModelKind;
 use radae_nav::experiment::models::build;
+use radae_nav::experiment::probe::move_is_free;
 use radae_nav::geometry::Pose2D;
-use radae_nav::sim::geom::V2;
+use radae_nav::safety::SafetyConfig;
 use radae_nav::sim::Simulator;
 use radae_nav::Action;
 use rand::{Rng, SeedableRng};
 
+/// Ground truth for move `a` from the robot's pose: the experiment's own check.
 fn free(sim: &Simulator, a: Action) -> bool {
-    let p = sim.pose();
-    let h = p.theta + radae_nav::sim::move_turn(a);
-    sim.world()
-        .sweep(V2::new(p.x, p.y), V2::new(h.cos(), h.sin()), 0.37, 1.12)
-        >= 1.12
+    move_is_free(sim.world(), sim.pose(), a, &SafetyConfig::default())
 }
 
 fn sample(sim: &mut Simulator, rng: &mut impl Rng) -> Vec<radae_nav::preprocess::Observation> {
