@@ -51,16 +51,11 @@ fn recorder(out: &Path, duration: Option<f64>) -> Peer {
 }
 
 fn check(args: &[&str]) -> serde_json::Value {
-    let out = Command::new(pypi_python())
-        .arg(manifest_dir().join("tests/py/bag_check.py"))
-        .args(args)
-        .output()
-        .expect("bag_check.py");
-    assert!(
-        out.status.success(),
-        "bag_check.py {args:?}: {}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
+    let out = output_ok(
+        Command::new(pypi_python())
+            .arg(manifest_dir().join("tests/py/bag_check.py"))
+            .args(args),
+        &format!("bag_check.py {args:?}"),
     );
     serde_json::from_slice(&out.stdout).expect("bag_check.py prints JSON")
 }

@@ -168,16 +168,12 @@ fn reads_bags_written_by_debian_rosbag() {
     let classes = genpy_classes(&tmp.path().join("py"));
     let write = |name: &str, compression: &str| {
         let path = tmp.path().join(name);
-        let out = Command::new(DEBIAN_PYTHON)
-            .arg(manifest_dir().join("tests/py/ros1_bag_write.py"))
-            .args([path.to_str().unwrap(), "50", compression])
-            .env("PYTHONPATH", &classes)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "ros1_bag_write.py: {}",
-            String::from_utf8_lossy(&out.stderr)
+        output_ok(
+            Command::new(DEBIAN_PYTHON)
+                .arg(manifest_dir().join("tests/py/ros1_bag_write.py"))
+                .args([path.to_str().unwrap(), "50", compression])
+                .env("PYTHONPATH", &classes),
+            "ros1_bag_write.py",
         );
         path
     };

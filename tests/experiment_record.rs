@@ -99,15 +99,11 @@ fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
     assert!(run.recoveries > 0 || run.bumps > 0, "a run with events");
 
     // PyPI rosbags and mcap read all of it.
-    let o = Command::new(&py)
-        .arg(manifest_dir().join("tests/py/experiment_bag_check.py"))
-        .arg(&bag)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "rosbags / mcap: {}",
-        String::from_utf8_lossy(&o.stderr)
+    let o = output_ok(
+        Command::new(&py)
+            .arg(manifest_dir().join("tests/py/experiment_bag_check.py"))
+            .arg(&bag),
+        "rosbags / mcap",
     );
     let v: Value = serde_json::from_slice(&o.stdout).unwrap();
     let count = |t: &str| v["counts"][t].as_u64().unwrap_or(0) as usize;
@@ -178,14 +174,9 @@ fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
     // As a ROS 1 bag: Debian's rosbag lists it with our md5sums, and it replays the same.
     let ros1 = dir.path().join("run.bag");
     rosbags_convert(&bag, &ros1, &[]);
-    let o = Command::new("rosbag")
-        .args(["info", ros1.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "rosbag info: {}",
-        String::from_utf8_lossy(&o.stderr)
+    let o = output_ok(
+        Command::new("rosbag").args(["info", ros1.to_str().unwrap()]),
+        "rosbag info",
     );
     let info = String::from_utf8_lossy(&o.stdout);
     for (ty, sum) in [

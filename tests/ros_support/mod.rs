@@ -16,22 +16,32 @@ pub mod camera_frames;
 /// Debian's Python, which the ROS 1 tools and genmsg/genpy run on.
 pub const DEBIAN_PYTHON: &str = "/usr/bin/python3";
 
+/// Runs `cmd` to its end and returns its output; panics with its stdout and stderr,
+/// headed by `what`, if it failed.
+pub fn output_ok(cmd: &mut Command, what: &str) -> Output {
+    let out = cmd
+        .output()
+        .unwrap_or_else(|e| panic!("{what} does not start: {e}"));
+    assert!(
+        out.status.success(),
+        "{what}: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 /// Converts the rosbag2 bag `src` into the ROS 1 bag `dst` with PyPI `rosbags-convert` (an
 /// independent writer of that format), passing `extra` on; panics with its output on failure.
 pub fn rosbags_convert(src: &Path, dst: &Path, extra: &[&str]) {
-    let conv = Command::new("rosbags-convert")
-        .arg("--src")
-        .arg(src)
-        .arg("--dst")
-        .arg(dst)
-        .args(extra)
-        .output()
-        .expect("rosbags-convert runs");
-    assert!(
-        conv.status.success(),
-        "rosbags-convert: {}{}",
-        String::from_utf8_lossy(&conv.stdout),
-        String::from_utf8_lossy(&conv.stderr)
+    output_ok(
+        Command::new("rosbags-convert")
+            .arg("--src")
+            .arg(src)
+            .arg("--dst")
+            .arg(dst)
+            .args(extra),
+        "rosbags-convert",
     );
 }
 
