@@ -19,7 +19,7 @@ use crate::action::{Action, NUM_ACTIONS};
 use crate::bag::reader::{messages, BagMessage};
 use crate::learn::{Adaptation, Learner};
 use crate::nav::episode::{EpisodeLoop, Next, STILL_FRAMES};
-use crate::nav::metrics::{windows, WINDOW};
+use crate::nav::metrics::{bump_weight, windows, WINDOW};
 use crate::nav::{NavConfig, Navigator};
 use crate::preprocess::{preprocess, Observation, PixelFormat};
 use crate::ros::convert;
@@ -385,8 +385,7 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayReport, String>
             None => {}
         }
         p_replay.push(rec.bump_weight());
-        let pr = e.recorded_probs[e.action.index()];
-        p_recorded.push(if pr.is_nan() { 1.0 } else { pr });
+        p_recorded.push(bump_weight(e.recorded_probs[e.action.index()]));
         bumps.push(e.bumped);
         run.bumps += e.bumped as usize;
         let sizes = learner.layer_sizes();

@@ -17,6 +17,23 @@ pub struct WindowMetrics {
     pub l_w: f64,
 }
 
+/// L_W's weight of a bump whose move was taken with probability `p` (section 5): `p`, or 1
+/// for a move chosen without probabilities (NaN: the first move, a reference policy's draw,
+/// a bag that did not record them).
+///
+/// ```
+/// use radae_nav::nav::metrics::bump_weight;
+/// assert_eq!(bump_weight(0.3), 0.3);
+/// assert_eq!(bump_weight(f32::NAN), 1.0);
+/// ```
+pub fn bump_weight(p: f32) -> f32 {
+    if p.is_nan() {
+        1.0
+    } else {
+        p
+    }
+}
+
 /// Splits a run into consecutive windows of `m` episodes, `bumps[i]` and `p_taken[i]` being
 /// episode i's outcome and the probability of the move it took. A trailing partial window
 /// is left out, as the paper's i = 0, 25, 50, ... does.

@@ -92,12 +92,7 @@ impl EpisodeRecord {
     /// or 1 for a move chosen without probabilities (the first move, a reference
     /// policy's draw).
     pub fn bump_weight(&self) -> f32 {
-        let p = self.p_taken();
-        if p.is_nan() {
-            1.0
-        } else {
-            p
-        }
+        super::metrics::bump_weight(self.p_taken())
     }
 }
 
