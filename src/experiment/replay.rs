@@ -378,12 +378,7 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayReport, String>
         let rec = nav.finish_episode(Some(learner.as_mut()), e.bumped);
         let train_ms = t0.elapsed().as_secs_f64() * 1e3;
         let adaptation = rec.report.as_ref().and_then(|r| r.adaptation);
-        match adaptation {
-            Some(Adaptation::Pool) => run.adaptations.pool += 1,
-            Some(Adaptation::Increment { .. }) => run.adaptations.increment += 1,
-            Some(Adaptation::Merge { .. }) => run.adaptations.merge += 1,
-            None => {}
-        }
+        run.adaptations.add(adaptation);
         p_replay.push(rec.bump_weight());
         p_recorded.push(bump_weight(e.recorded_probs[e.action.index()]));
         bumps.push(e.bumped);

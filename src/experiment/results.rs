@@ -113,6 +113,19 @@ pub struct AdaptationCounts {
     pub pool: usize,
 }
 
+impl AdaptationCounts {
+    /// Counts the adaptation an episode's training took, if any.
+    pub fn add(&mut self, a: Option<crate::learn::Adaptation>) {
+        use crate::learn::Adaptation;
+        match a {
+            Some(Adaptation::Pool) => self.pool += 1,
+            Some(Adaptation::Increment { .. }) => self.increment += 1,
+            Some(Adaptation::Merge { .. }) => self.merge += 1,
+            None => {}
+        }
+    }
+}
+
 /// Table 1's figures for one model and depth, over its seeds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SummaryRow {

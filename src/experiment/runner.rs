@@ -202,12 +202,7 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
         };
 
         let adaptation = rec.report.as_ref().and_then(|r| r.adaptation);
-        match adaptation {
-            Some(Adaptation::Pool) => res.adaptations.pool += 1,
-            Some(Adaptation::Increment { .. }) => res.adaptations.increment += 1,
-            Some(Adaptation::Merge { .. }) => res.adaptations.merge += 1,
-            None => {}
-        }
+        res.adaptations.add(adaptation);
         let sizes = learner
             .as_ref()
             .map(|l| l.layer_sizes())
