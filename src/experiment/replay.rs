@@ -364,13 +364,9 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayReport, String>
     let mut run = RunResult::empty(opts.model, opts.layers, opts.seed);
     let wall = Instant::now();
     let (mut bumps, mut p_replay, mut p_recorded) = (vec![], vec![], vec![]);
-    for (i, e) in episodes.iter().enumerate() {
+    for e in &episodes {
         let t1 = Instant::now();
-        if i == 0 {
-            nav.first_decision(e.images.clone());
-        } else {
-            nav.decide(learner.as_ref(), e.images.clone());
-        }
+        nav.next_decision(Some(learner.as_ref()), e.images.clone());
         // The robot's move, whatever this learner would have chosen.
         nav.override_action(e.action);
         let predict_ms = t1.elapsed().as_secs_f64() * 1e3;

@@ -32,7 +32,6 @@
 //! ```
 
 use super::navigator::{decision_images, Decision, EpisodeRecord, Navigator};
-use crate::action::NUM_ACTIONS;
 use crate::learn::Learner;
 use crate::preprocess::Observation;
 
@@ -134,13 +133,7 @@ impl EpisodeLoop {
     ) -> &Decision {
         self.phase = Phase::Decided;
         self.frames.clear();
-        if self.nav.episode() == 0 && self.nav.pending().is_none() {
-            return self.nav.first_decision(images);
-        }
-        match learner {
-            Some(l) => self.nav.decide(l, images),
-            None => self.nav.decide_from([f32::NAN; NUM_ACTIONS], images),
-        }
+        self.nav.next_decision(learner, images)
     }
 
     /// The decided move began: its frames are collected from now on.

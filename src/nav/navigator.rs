@@ -183,6 +183,22 @@ impl Navigator {
         self.pending.as_ref().expect("just set")
     }
 
+    /// Algorithm 1's next decision from `images`: S on the first episode, then eq. 5 on
+    /// `learner`'s probabilities, or without a learner eq. 5 on none (a uniform draw).
+    pub fn next_decision<L: Learner + ?Sized>(
+        &mut self,
+        learner: Option<&L>,
+        images: Vec<Observation>,
+    ) -> &Decision {
+        if self.episode == 0 && self.pending.is_none() {
+            return self.first_decision(images);
+        }
+        match learner {
+            Some(l) => self.decide(l, images),
+            None => self.decide_from([f32::NAN; NUM_ACTIONS], images),
+        }
+    }
+
     /// Chooses the next move by eq. 5 from `images` (taken at the current pose: the end of
     /// the last move, or the last safe pose after a reverse).
     pub fn decide<L: Learner + ?Sized>(
