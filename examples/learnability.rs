@@ -61,7 +61,9 @@ fn main() {
                 p.with_seed(1).check().unwrap(),
             ))
         }
-        Err(_) => build(model, 3, 1).unwrap().unwrap(),
+        Err(_) => build(model, 3, 1, Default::default(), &Default::default())
+            .unwrap()
+            .unwrap(),
     };
     let test: Vec<_> = (0..300)
         .map(|_| {

@@ -33,6 +33,7 @@ pub mod experiment;
 pub mod fsutil;
 pub mod geometry;
 pub mod learn;
+pub mod method;
 pub mod nav;
 pub mod preprocess;
 pub mod ros;

@@ -2,6 +2,7 @@
 
 use clap::{Args, Parser, Subcommand};
 use radae_nav::experiment::config::{parse_models, ExperimentConfig};
+use radae_nav::method::{Method, Tuning};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -75,6 +76,9 @@ struct ReplayArgs {
     /// Hidden layers of RA-DAE and SDAE.
     #[arg(long, default_value_t = 3)]
     layers: usize,
+    /// The method the learner is built for: paper or dense (as the run's).
+    #[arg(long, default_value = "paper")]
+    method: String,
     /// Seed of the learner.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -96,6 +100,8 @@ fn replay(a: ReplayArgs) -> Result<(), String> {
         layers: a.layers,
         seed: a.seed,
         image_topic: a.image_topic,
+        method: a.method.parse()?,
+        tuning: Default::default(),
     };
     let report = radae_nav::experiment::replay::replay(&a.bag, &opts)?;
     print!("{}", report.text());
@@ -178,19 +184,63 @@ struct ExperimentArgs {
     /// With --record: record only the first N episodes (2.3-2.7 MB each).
     #[arg(long, value_name = "N", requires = "record")]
     record_episodes: Option<usize>,
+    /// The method: paper (Algorithm 1 and eq. 5 as published) or dense (laser labels for
+    /// every move, escape, greedy selection, tuned training). The flags below override it.
+    #[arg(long, default_value = "paper")]
+    method: String,
+    /// What labels a decision: bump (the move taken only) or laser (every move).
+    #[arg(long)]
+    supervision: Option<String>,
+    /// Escape with half a turn when no head is above mu1 (true/false).
+    #[arg(long)]
+    escape: Option<bool>,
+    /// Selection among the candidates: eq5 or greedy.
+    #[arg(long)]
+    selection: Option<String>,
+    /// SGD learning rate of every learner.
+    #[arg(long)]
+    learning_rate: Option<f32>,
+    /// Weight of L_gen (a sum over the pixels) in the combined objective.
+    #[arg(long)]
+    lambda: Option<f32>,
+    /// Layer-wise denoising steps per new batch.
+    #[arg(long)]
+    denoise_steps: Option<usize>,
+    /// V2 of eq. 4: RA-DAE's layers past V2 x their initial size are penalised.
+    #[arg(long)]
+    v2: Option<f64>,
     /// Bumps in a row after which the robot turns 180 degrees in place before deciding
-    /// again (not in the paper; 0: never, retry for ever as Algorithm 1 would).
-    #[arg(long, default_value_t = 3)]
-    trap_bumps: usize,
-    /// Eq. 5's mu1: moves with p_k above it are candidates.
-    #[arg(long, default_value_t = 0.45)]
-    mu1: f32,
-    /// Eq. 5's mu2: above it every candidate counts as sure, and one is drawn at random.
-    #[arg(long, default_value_t = 0.95)]
-    mu2: f32,
+    /// again (not in the paper; 0: never, retry for ever as Algorithm 1 would). Default 3.
+    #[arg(long)]
+    trap_bumps: Option<usize>,
+    /// Eq. 5's mu1: moves with p_k above it are candidates (default 0.45).
+    #[arg(long)]
+    mu1: Option<f32>,
+    /// Eq. 5's mu2: above it every candidate counts as sure, and one is drawn at random
+    /// (default 0.95).
+    #[arg(long)]
+    mu2: Option<f32>,
+}
+
+/// The method's loop with the command line's single settings on top.
+fn nav_config(a: &ExperimentArgs, method: Method) -> Result<radae_nav::nav::NavConfig, String> {
+    let mut nav = method.nav();
+    if let Some(s) = &a.supervision {
+        nav.supervision = s.parse()?;
+    }
+    if let Some(s) = &a.selection {
+        nav.selection_mode = s.parse()?;
+    }
+    nav.escape = a.escape.unwrap_or(nav.escape);
+    nav.trap_bumps = a.trap_bumps.unwrap_or(nav.trap_bumps);
+    nav.selection.mu1 = a.mu1.unwrap_or(nav.selection.mu1);
+    nav.selection.mu2 = a.mu2.unwrap_or(nav.selection.mu2);
+    Ok(nav)
 }
 
 fn experiment(a: ExperimentArgs) -> Result<(), String> {
+    let method: Method = a.method.parse()?;
+    let nav = nav_config(&a, method)?;
     let record = match &a.record {
         Some(r) => {
             let mut r: radae_nav::experiment::config::RecordRun =
@@ -214,13 +264,13 @@ fn experiment(a: ExperimentArgs) -> Result<(), String> {
             .jobs
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         record,
-        nav: radae_nav::nav::NavConfig {
-            selection: radae_nav::nav::select::SelectionConfig {
-                mu1: a.mu1,
-                mu2: a.mu2,
-            },
-            trap_bumps: a.trap_bumps,
-            ..Default::default()
+        nav,
+        method,
+        tuning: Tuning {
+            learning_rate: a.learning_rate,
+            lambda: a.lambda,
+            denoise_steps: a.denoise_steps,
+            v2: a.v2,
         },
     };
     let res = radae_nav::experiment::run(&cfg, &a.out, !a.quiet)?;

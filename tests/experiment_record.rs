@@ -87,7 +87,7 @@ fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
         model: ModelKind::Radae,
         layers: 3,
         seed: 2,
-        image_topic: None,
+        ..Default::default()
     };
     let rep = replay(&bag, &opts).unwrap();
     assert_eq!(rep.counts.2, 0, "nothing undecodable");

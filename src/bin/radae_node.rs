@@ -3,29 +3,35 @@
 //! the moves it asks for.
 //!
 //! Subscribes: `camera/image_raw` (sensor_msgs/Image: rgb8, bgr8, rgba8, bgra8, mono8),
-//! `radae/move_status` (radae_nav/MoveStatus), `radae/bump` (radae_nav/BumpEvent).
+//! `radae/move_status` (radae_nav/MoveStatus), `radae/bump` (radae_nav/BumpEvent),
+//! `radae/move_labels` (radae_nav/MoveLabels, the laser's verdict on every move; used with
+//! `supervision` = laser).
 //! Publishes: `radae/move_command` (radae_nav/MoveCommand), `radae/action`
 //! (radae_nav/NavAction), `radae/status` (radae_nav/NetworkStatus, latched),
 //! `radae/episode` (radae_nav/EpisodeResult), `/diagnostics` (dropped input).
 //!
-//! Parameters: `model` (radae | sdae | lr), `layers` (1 or 3), `seed`, `checkpoint` (file;
-//! empty: none), `checkpoint_period` (episodes), `frame_rate` (Hz of the frames kept;
-//! 10), `paused` (true holds the robot), and the fields of [`radae_nav::nav::NavConfig`]
-//! (`batch_size`, `trap_bumps`, `selection.mu1`, `selection.mu2`).
+//! Parameters: `method` (paper | dense: [`radae_nav::method`]), `model` (radae | sdae |
+//! lr), `layers` (1 or 3), `seed`, `checkpoint` (file; empty: none), `checkpoint_period`
+//! (episodes), `frame_rate` (Hz of the frames kept; 10), `paused` (true holds the robot),
+//! and the fields of [`radae_nav::nav::NavConfig`] over the method's (`batch_size`,
+//! `trap_bumps`, `selection.mu1`, `selection.mu2`, `selection_mode` eq5 | greedy,
+//! `supervision` bump | laser, `escape`).
 //!
 //! Set while it runs (`rosparam set` on ROS 1, `ros2 param set` on ROS 2), applied before the
 //! next move: `paused`, `selection.mu1` and `selection.mu2` (eq. 5's thresholds; a pair with
 //! mu1 above mu2 or outside [0, 1] is refused). The others are read at start.
 
+use radae_nav::learn::config::ModelKind as LearnerKind;
 use radae_nav::learn::model::Model;
 use radae_nav::learn::{checkpoint, Adaptation, Learner, TrainReport};
+use radae_nav::method::{Method, Tuning};
 use radae_nav::nav::episode::{EpisodeLoop, Next};
 use radae_nav::nav::metrics::{windows, WINDOW};
 use radae_nav::nav::select::SelectionConfig;
-use radae_nav::nav::{EpisodeRecord, NavConfig, Navigator};
+use radae_nav::nav::{Choice, EpisodeRecord, NavConfig, Navigator};
 use radae_nav::preprocess::{preprocess, PixelFormat};
 use radae_nav::ros::msg::radae_nav::{
-    BumpEvent, EpisodeResult, MoveCommand, MoveStatus, NavAction, NetworkStatus,
+    BumpEvent, EpisodeResult, MoveCommand, MoveLabels, MoveStatus, NavAction, NetworkStatus,
 };
 use radae_nav::ros::msg::{diagnostic_msgs, sensor_msgs};
 use radae_nav::ros::nav::{AwaitedMove, StatusOutcome};
@@ -63,15 +69,30 @@ fn adaptation(a: Option<Adaptation>) -> (&'static str, i32) {
     }
 }
 
-fn build_model(kind: &str, layers: usize, seed: u64) -> Result<Model, RosError> {
-    match kind {
-        "radae" => Ok(Model::radae(layers, seed)),
-        "sdae" => Ok(Model::sdae(layers, seed)),
-        "lr" => Ok(Model::lr(seed)),
-        other => Err(RosError::Config(format!(
-            "model `{other}`: radae, sdae or lr"
-        ))),
+/// A fresh learner of `kind` under `method`'s settings; a bad `layers` is an error naming
+/// the parameter, never a panic.
+fn build_model(kind: &str, layers: usize, seed: u64, method: Method) -> Result<Model, RosError> {
+    let k = match kind {
+        "radae" => LearnerKind::Radae,
+        "sdae" => LearnerKind::Sdae,
+        "lr" => LearnerKind::Lr,
+        other => {
+            return Err(RosError::Config(format!(
+                "model `{other}`: radae, sdae or lr"
+            )))
+        }
+    };
+    if k != LearnerKind::Lr && !(1..=6).contains(&layers) {
+        return Err(RosError::Config(format!(
+            "layers = {layers}: RA-DAE and SDAE need 1 to 6 hidden layers (the paper's: 1 or 3)"
+        )));
     }
+    let cfg = method
+        .learner_params(k, layers, &Tuning::default())
+        .with_seed(seed)
+        .check()
+        .map_err(|e| RosError::Config(format!("model parameters: {e}")))?;
+    Ok(Model::new(cfg))
 }
 
 /// The node's state besides the ROS handles.
@@ -97,7 +118,12 @@ fn run() -> Result<(), RosError> {
     let ckpt: String = node.param_or("checkpoint", String::new())?;
     let ckpt_period: u64 = node.param_or("checkpoint_period", 25)?;
     let frame_rate: f64 = node.param_or("frame_rate", 10.0)?;
-    let nav_cfg: NavConfig = node.params_over(NavConfig::default())?;
+    let method: String = node.param_or("method", "paper".to_string())?;
+    let method: Method = method
+        .parse()
+        .map_err(|e: String| RosError::Config(format!("method: {e}")))?;
+    // The method's loop, with any of its fields set as parameters on top.
+    let nav_cfg: NavConfig = node.params_over(method.nav())?;
     let selection = nav_cfg.selection;
     let nav_cfg = nav_cfg
         .validate()
@@ -122,13 +148,15 @@ fn run() -> Result<(), RosError> {
             }
             m
         }
-        _ => build_model(&kind, layers, seed)?,
+        _ => build_model(&kind, layers, seed, method)?,
     };
 
     let images = node.subscribe::<sensor_msgs::Image>("camera/image_raw", Qos::sensor_data())?;
     let statuses =
         node.subscribe::<MoveStatus>("radae/move_status", Qos::default().with_depth(50))?;
     let bumps = node.subscribe::<BumpEvent>("radae/bump", Qos::default().with_depth(50))?;
+    let labels =
+        node.subscribe::<MoveLabels>("radae/move_labels", Qos::default().with_depth(10))?;
     let commands = node.publisher::<MoveCommand>("radae/move_command", Qos::default())?;
     let actions = node.publisher::<NavAction>("radae/action", Qos::default().with_depth(50))?;
     let status_pub = node.publisher::<NetworkStatus>("radae/status", Qos::latched())?;
@@ -184,6 +212,10 @@ fn run() -> Result<(), RosError> {
         for _b in bumps.drain() {
             st.ep.on_bump();
         }
+        // The laser's latest verdict labels the next decision (supervision = laser).
+        for l in labels.drain() {
+            st.ep.on_labels(radae_nav::ros::nav::labels_of(&l));
+        }
         for s in statuses.drain() {
             match on_status(&node, &mut st, &s, &episodes_pub, &status_pub)? {
                 Some(Next::Decide(imgs)) => pending = Some(imgs),
@@ -230,8 +262,22 @@ fn run() -> Result<(), RosError> {
                     })?;
                 } else if let Some(imgs) = pending.take() {
                     let t0 = Instant::now();
-                    let d = st.ep.decide(Some(&st.model), imgs);
+                    let choice = st.ep.decide(Some(&st.model), imgs);
                     st.predict_ms = t0.elapsed().as_secs_f64() * 1e3;
+                    let d = match choice {
+                        Choice::Move(d) => d,
+                        Choice::Escape(angle) => {
+                            node.info(format!("no move above mu1: escape turn of {angle:.2} rad"));
+                            st.awaiting =
+                                Some(AwaitedMove::new(episode, MoveCommand::MOVE_RECOVERY));
+                            commands.publish(MoveCommand {
+                                header: convert::header(node.now(), "base_link"),
+                                episode,
+                                r#move: MoveCommand::MOVE_RECOVERY,
+                            })?;
+                            continue;
+                        }
+                    };
                     let msg = radae_nav::ros::nav::nav_action(node.now(), episode, d);
                     let mv = msg.r#move;
                     actions.publish(msg)?;

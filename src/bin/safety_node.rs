@@ -5,12 +5,14 @@
 //! Subscribes: `scan` (sensor_msgs/LaserScan), `odom` (nav_msgs/Odometry),
 //! `radae/move_command` (radae_nav/MoveCommand), `cmd_vel_teleop` (geometry_msgs/Twist,
 //! optional). Publishes: `cmd_vel` (geometry_msgs/Twist), `radae/bump`
-//! (radae_nav/BumpEvent), `radae/move_status` (radae_nav/MoveStatus), `/diagnostics`.
+//! (radae_nav/BumpEvent), `radae/move_status` (radae_nav/MoveStatus), `radae/move_labels`
+//! (radae_nav/MoveLabels: the laser's verdict on every move, after every scan),
+//! `/diagnostics`.
 //! Parameters: every field of [`radae_nav::safety::SafetyConfig`] by name (e.g.
 //! `stop_distance`, `straight_sector.min`), `recovery_angle` (rad), `diagnostics_period` (s).
 
 use radae_nav::geometry::Twist;
-use radae_nav::ros::msg::radae_nav::{BumpEvent, MoveCommand, MoveStatus};
+use radae_nav::ros::msg::radae_nav::{BumpEvent, MoveCommand, MoveLabels, MoveStatus};
 use radae_nav::ros::msg::{diagnostic_msgs, geometry_msgs, nav_msgs, sensor_msgs};
 use radae_nav::ros::{convert, Node, Qos, RosError};
 use radae_nav::safety::{SafetyConfig, SafetyEvent, SafetyLayer, SafetyState};
@@ -68,6 +70,9 @@ fn run() -> Result<(), RosError> {
     let bumps = node.publisher::<BumpEvent>("radae/bump", Qos::default().with_depth(50))?;
     let statuses =
         node.publisher::<MoveStatus>("radae/move_status", Qos::default().with_depth(50))?;
+    // The laser's verdict on L, S and R after every accepted scan: radae_node's dense labels.
+    let labels =
+        node.publisher::<MoveLabels>("radae/move_labels", Qos::default().with_depth(10))?;
     let diagnostics =
         node.publisher::<diagnostic_msgs::DiagnosticArray>("/diagnostics", Qos::default())?;
     node.info(format!(
@@ -155,6 +160,9 @@ fn run() -> Result<(), RosError> {
                             cmd_vel.publish(convert::twist_to_msg(&stop))?;
                         }
                         tick_at = Some(scan.stamp);
+                        if let Some(c) = layer.detector().corridor() {
+                            labels.publish(radae_nav::ros::nav::move_labels(&c))?;
+                        }
                     }
                 },
             }

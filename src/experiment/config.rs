@@ -167,6 +167,12 @@ pub struct ExperimentConfig {
     pub jobs: usize,
     /// The run to record as an MCAP bag, if any.
     pub record: Option<RecordRun>,
+    /// The method every learner and the loop run ([`crate::method`]).
+    #[serde(default)]
+    pub method: crate::method::Method,
+    /// Training settings overriding the method's.
+    #[serde(default)]
+    pub tuning: crate::method::Tuning,
     /// The navigation loop's settings (eq. 5's thresholds, batch size, recovery turns).
     pub nav: crate::nav::NavConfig,
 }
@@ -188,6 +194,8 @@ impl Default for ExperimentConfig {
             seeds: vec![1, 2, 3, 4, 5],
             jobs: 2,
             record: None,
+            method: crate::method::Method::Paper,
+            tuning: crate::method::Tuning::default(),
             nav: crate::nav::NavConfig::default(),
         }
     }

@@ -23,6 +23,27 @@ use config::{ConfigError, ExperimentConfig};
 use results::{summarize, Results};
 use std::path::Path;
 
+/// The hyperparameters each learner of `cfg` ran with (its method's and the overrides),
+/// for results.json: what "the preset's settings" were, in full.
+fn learner_settings(cfg: &ExperimentConfig) -> Vec<(String, crate::learn::config::LearnerParams)> {
+    use crate::learn::config::ModelKind as L;
+    cfg.models
+        .iter()
+        .filter_map(|m| {
+            let k = match m {
+                config::ModelKind::Radae => L::Radae,
+                config::ModelKind::Sdae => L::Sdae,
+                config::ModelKind::Lr => L::Lr,
+                _ => return None,
+            };
+            Some((
+                m.name().to_string(),
+                cfg.method.learner_params(k, cfg.layers, &cfg.tuning),
+            ))
+        })
+        .collect()
+}
+
 /// Runs the experiment and writes its files into `out`.
 pub fn run(cfg: &ExperimentConfig, out: &Path, progress: bool) -> Result<Results, String> {
     cfg.check_basic().map_err(|e| e.to_string())?;
@@ -43,6 +64,9 @@ pub fn run(cfg: &ExperimentConfig, out: &Path, progress: bool) -> Result<Results
         start: cfg.start,
         episodes: cfg.episodes,
         nav: cfg.nav,
+        method: cfg.method,
+        tuning: cfg.tuning,
+        learners: learner_settings(cfg),
         runs,
         summary,
     };

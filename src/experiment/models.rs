@@ -1,20 +1,32 @@
-//! Builds the learner of each model kind at the paper's settings (section 5).
+//! Builds the learner of each model kind under a method's settings (section 5's paper
+//! settings with `--method paper`).
 
 use super::config::ModelKind;
+use crate::learn::config::ModelKind as LearnerKind;
 use crate::learn::model::Model;
 use crate::learn::Learner;
+use crate::method::{Method, Tuning};
 
-/// The learner for `kind` with `layers` hidden layers, seeded; `None` for the reference
-/// policies, which do not learn.
+/// The learner for `kind` with `layers` hidden layers, seeded, under `method` with
+/// `overrides`; `None` for the reference policies, which do not learn. A setting the
+/// learner's check refuses is an error naming it.
 pub fn build(
     kind: ModelKind,
     layers: usize,
     seed: u64,
+    method: Method,
+    overrides: &Tuning,
 ) -> Result<Option<Box<dyn Learner + Send>>, String> {
-    Ok(match kind {
-        ModelKind::Radae => Some(Box::new(Model::radae(layers, seed))),
-        ModelKind::Sdae => Some(Box::new(Model::sdae(layers, seed))),
-        ModelKind::Lr => Some(Box::new(Model::lr(seed))),
-        ModelKind::Random | ModelKind::Oracle => None,
-    })
+    let learner = match kind {
+        ModelKind::Radae => LearnerKind::Radae,
+        ModelKind::Sdae => LearnerKind::Sdae,
+        ModelKind::Lr => LearnerKind::Lr,
+        ModelKind::Random | ModelKind::Oracle => return Ok(None),
+    };
+    let cfg = method
+        .learner_params(learner, layers, overrides)
+        .with_seed(seed)
+        .check()
+        .map_err(|e| format!("{kind}: {e}"))?;
+    Ok(Some(Box::new(Model::new(cfg))))
 }

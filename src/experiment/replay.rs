@@ -44,12 +44,18 @@ pub struct ReplayOptions {
     pub seed: u64,
     /// The camera topic; None: the only Image topic, or the one ending in `image_raw`.
     pub image_topic: Option<String>,
+    /// The method the learner is built for and the loop runs ([`crate::method`]).
+    pub method: crate::method::Method,
+    /// Training settings overriding the method's.
+    pub tuning: crate::method::Tuning,
 }
 
 impl Default for ReplayOptions {
     fn default() -> Self {
         ReplayOptions {
             model: ModelKind::Radae,
+            method: Default::default(),
+            tuning: Default::default(),
             layers: 3,
             seed: 1,
             image_topic: None,
@@ -341,7 +347,12 @@ pub fn read_episodes(
 
 /// Replays the bag at `path` through a fresh learner.
 pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayReport, String> {
-    let nav_cfg = NavConfig::default();
+    // The method's loop, but the bag's escapes and recovery turns are the truth: the
+    // replayed learner takes the robot's moves.
+    let nav_cfg = NavConfig {
+        escape: false,
+        ..opts.method.nav()
+    };
     let (episodes, counts, warning) =
         read_episodes(path, opts.image_topic.as_deref(), nav_cfg.batch_size)?;
     if episodes.is_empty() {
@@ -350,13 +361,19 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayReport, String>
             path.display()
         ));
     }
-    let mut learner: Box<dyn Learner + Send> =
-        super::models::build(opts.model, opts.layers, opts.seed)?.ok_or_else(|| {
-            format!(
-                "model {} does not learn: replay radae, sdae or lr",
-                opts.model.name()
-            )
-        })?;
+    let mut learner: Box<dyn Learner + Send> = super::models::build(
+        opts.model,
+        opts.layers,
+        opts.seed,
+        opts.method,
+        &opts.tuning,
+    )?
+    .ok_or_else(|| {
+        format!(
+            "model {} does not learn: replay radae, sdae or lr",
+            opts.model.name()
+        )
+    })?;
     let mut nav = Navigator::new(
         nav_cfg.validate().map_err(|e| e.to_string())?,
         opts.seed ^ 0x5EED_0001,
@@ -366,7 +383,7 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayReport, String>
     let (mut bumps, mut p_replay, mut p_recorded) = (vec![], vec![], vec![]);
     for e in &episodes {
         let t1 = Instant::now();
-        nav.next_decision(Some(learner.as_ref()), e.images.clone());
+        nav.next_decision(Some(learner.as_ref()), e.images.clone(), None);
         // The robot's move, whatever this learner would have chosen.
         nav.override_action(e.action);
         let predict_ms = t1.elapsed().as_secs_f64() * 1e3;
@@ -411,6 +428,9 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayReport, String>
         episodes,
         results: Results {
             nav: nav_cfg,
+            method: opts.method,
+            tuning: opts.tuning,
+            learners: Vec::new(),
             world: format!("replay of {}", path.display()),
             start: 1,
             episodes: n,

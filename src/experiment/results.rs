@@ -59,6 +59,20 @@ pub struct RunResult {
     pub reverse_failures: usize,
     /// Recovery turns made after bumps in a row (not episodes).
     pub recoveries: usize,
+    /// Escape turns (no head above mu1, with the loop's escape on; not episodes).
+    #[serde(default)]
+    pub escapes: usize,
+    /// Escapes made where ground truth said no move was free (a real trap).
+    #[serde(default)]
+    pub escapes_trapped: usize,
+    /// Moves (not aborted) for which the laser's corridor test at the decision pose gave a
+    /// verdict on the move taken.
+    #[serde(default)]
+    pub laser_checked: usize,
+    /// Of those, moves whose bump outcome the laser's verdict predicted: how faithful a
+    /// teacher the dense labels are.
+    #[serde(default)]
+    pub laser_agreed: usize,
     /// Distinct 1 m x 1 m cells the robot ended an episode in, over the second half of the
     /// run: low values mean the policy circles in one free spot rather than exploring.
     pub cells_visited_last_half: usize,
@@ -93,6 +107,10 @@ impl RunResult {
             adaptations: AdaptationCounts::default(),
             reverse_failures: 0,
             recoveries: 0,
+            escapes: 0,
+            escapes_trapped: 0,
+            laser_checked: 0,
+            laser_agreed: 0,
             cells_visited_last_half: 0,
             wall_s: 0.0,
             probe: vec![],
@@ -165,6 +183,15 @@ pub struct SummaryRow {
     /// pooled mean hides how far apart seeds land (some circle bump-free, others do not).
     #[serde(default)]
     pub l_nw_last250_by_seed: Vec<(u64, f64)>,
+    /// Escape turns per run (mean).
+    #[serde(default)]
+    pub escapes_mean: f64,
+    /// % of the escapes made where ground truth said no move was free (NaN: none).
+    #[serde(default)]
+    pub escapes_trapped_pct: f64,
+    /// % of the moves whose bump outcome the laser's corridor test predicted.
+    #[serde(default)]
+    pub laser_agreement_pct: f64,
 }
 
 fn nan() -> f64 {
@@ -184,6 +211,15 @@ pub struct Results {
     /// `trap_bumps`).
     #[serde(default)]
     pub nav: crate::nav::NavConfig,
+    /// The method ([`crate::method`]): `paper` or `dense`.
+    #[serde(default)]
+    pub method: crate::method::Method,
+    /// Training settings given on the command line over the method's.
+    #[serde(default)]
+    pub tuning: crate::method::Tuning,
+    /// Every learner's hyperparameters as run (model name, parameters).
+    #[serde(default)]
+    pub learners: Vec<(String, crate::learn::config::LearnerParams)>,
     /// Every run.
     pub runs: Vec<RunResult>,
     /// Per model and depth.
@@ -202,6 +238,15 @@ fn window_metrics(r: &RunResult) -> Vec<WindowMetrics> {
             l_w,
         })
         .collect()
+}
+
+/// 100 n / d, NaN for d = 0.
+fn pct(n: usize, d: usize) -> f64 {
+    if d == 0 {
+        f64::NAN
+    } else {
+        100.0 * n as f64 / d as f64
+    }
 }
 
 /// Summarises the runs per (model, layers), in the order models first appear.
@@ -290,6 +335,15 @@ pub fn summarize(runs: &[RunResult], episodes: usize) -> Vec<SummaryRow> {
                     }
                 },
                 l_nw_last250_by_seed: by_seed,
+                escapes_mean: sel.iter().map(|r| r.escapes as f64).sum::<f64>() / sel.len() as f64,
+                escapes_trapped_pct: pct(
+                    sel.iter().map(|r| r.escapes_trapped).sum(),
+                    sel.iter().map(|r| r.escapes).sum(),
+                ),
+                laser_agreement_pct: pct(
+                    sel.iter().map(|r| r.laser_agreed).sum(),
+                    sel.iter().map(|r| r.laser_checked).sum(),
+                ),
             }
         })
         .collect()
@@ -315,12 +369,29 @@ pub fn table(res: &Results) -> String {
         "world {} start {}, {} episodes; L_NW and L_W: mean +- std over the windows of the last 250 episodes",
         res.world, res.start, res.episodes
     );
-    if res.nav != crate::nav::NavConfig::default() {
-        let n = &res.nav;
+    let n = &res.nav;
+    let _ = writeln!(
+        s,
+        "method {}{}: supervision {}, escape {}, selection {}, mu1 {} mu2 {} batch {} trap_bumps {}",
+        res.method,
+        if res.nav != res.method.nav() || res.tuning != Default::default() {
+            " with overrides"
+        } else {
+            ""
+        },
+        n.supervision.name(),
+        if n.escape { "on" } else { "off" },
+        n.selection_mode.name(),
+        n.selection.mu1,
+        n.selection.mu2,
+        n.batch_size,
+        n.trap_bumps
+    );
+    for (m, p) in &res.learners {
         let _ = writeln!(
             s,
-            "not the default loop: mu1 {} mu2 {} batch {} trap_bumps {}",
-            n.selection.mu1, n.selection.mu2, n.batch_size, n.trap_bumps
+            "  {m}: learning rate {}, lambda {:.3e}, denoise steps {}, V2 {}",
+            p.learning_rate, p.lambda, p.denoise_steps, p.controller.v2
         );
     }
     let _ = writeln!(
@@ -381,6 +452,24 @@ pub fn table(res: &Results) -> String {
             };
             let _ = writeln!(s, "L_NW % by seed, {name}: {}", seeds.join(", "));
         }
+    }
+    for r in res.summary.iter().filter(|r| r.escapes_mean > 0.0) {
+        let _ = writeln!(
+            s,
+            "escapes, {}: {:.1} per run, {:.0} % where no move was free",
+            r.model, r.escapes_mean, r.escapes_trapped_pct
+        );
+    }
+    if let Some(r) = res
+        .summary
+        .iter()
+        .find(|r| r.laser_agreement_pct.is_finite() && res.nav.supervision.name() == "laser")
+    {
+        let _ = writeln!(
+            s,
+            "laser labels: the corridor test predicted the bump outcome of {:.1} % of the moves ({})",
+            r.laser_agreement_pct, r.model
+        );
     }
     let _ = writeln!(
         s,
@@ -467,6 +556,9 @@ mod tests {
         assert_eq!(s[0].train_ms_median, 2.0);
         let res = Results {
             nav: Default::default(),
+            method: Default::default(),
+            tuning: Default::default(),
+            learners: vec![],
             world: "indoor".into(),
             start: 1,
             episodes: 500,
@@ -534,6 +626,9 @@ mod tests {
         // The CSV carries the count, empty where unknown.
         let csv = episodes_csv(&Results {
             nav: Default::default(),
+            method: Default::default(),
+            tuning: Default::default(),
+            learners: vec![],
             world: "w".into(),
             start: 1,
             episodes: 1,

@@ -9,10 +9,11 @@ use super::results::{EpisodeRow, RunResult};
 use crate::action::Action;
 use crate::bag::BagError;
 use crate::learn::{Adaptation, Learner};
+use crate::method::{Method, Tuning};
 use crate::nav::episode::{EpisodeLoop, Next};
 use crate::nav::metrics::{windows, WINDOW};
 use crate::nav::select::SelectionRule;
-use crate::nav::{NavConfig, Navigator};
+use crate::nav::{Choice, NavConfig, Navigator};
 use crate::preprocess::Observation;
 use crate::safety::{SafetyConfig, ValidatedConfig};
 use crate::sim::{Simulator, World};
@@ -41,6 +42,10 @@ pub struct RunSpec {
     pub safety: ValidatedConfig,
     /// Navigation loop settings.
     pub nav: NavConfig,
+    /// The method the learner is built for, and its overrides.
+    pub method: Method,
+    /// Training settings overriding the method's.
+    pub tuning: Tuning,
     /// Ground-truth probes the learner's heads are scored on every `probe_every` episodes
     /// and at the end ([`probe`]); `None` for no probing.
     pub probes: Option<Arc<ProbeSet>>,
@@ -124,8 +129,13 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
         None => None,
     };
     let record_episodes = spec.record.as_ref().map_or(0, |t| t.episodes);
-    let mut learner: Option<Box<dyn Learner + Send>> =
-        super::models::build(spec.model, spec.layers, spec.seed)?;
+    let mut learner: Option<Box<dyn Learner + Send>> = super::models::build(
+        spec.model,
+        spec.layers,
+        spec.seed,
+        spec.method,
+        &spec.tuning,
+    )?;
     let nav_cfg = spec.nav.validate().map_err(|e| e.to_string())?;
     let nav = Navigator::new(nav_cfg, spec.seed ^ 0x5EED_0001);
     let mut oracle_rng = ChaCha8Rng::seed_from_u64(spec.seed ^ 0x0AC1_E000);
@@ -142,15 +152,33 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
         if bag.is_none() {
             drv.keep_ticks(false);
         }
-        // Ground truth at the decision pose, for every policy: the oracle's choice, and the
-        // `trapped` figure (bumps with no free move are no policy's fault). Not timed.
-        let free: Vec<Action> = Action::ALL
-            .into_iter()
-            .filter(|&a| oracle_free(&drv, a))
-            .collect();
-        // Decide from the images at the current pose (eq. 5; S on the first episode).
-        let t1 = Instant::now();
-        ep.decide(learner.as_deref(), images);
+        // Decide from the images at the current pose (eq. 5; S on the first episode), or
+        // escape (a turn, not an episode) and decide again at the new heading.
+        let (free, t1) = loop {
+            // Ground truth at the decision pose, for every policy: the oracle's choice, and
+            // the `trapped` figure (bumps with no free move are no policy's fault). Not timed.
+            let free: Vec<Action> = Action::ALL
+                .into_iter()
+                .filter(|&a| oracle_free(&drv, a))
+                .collect();
+            // The laser's labels at the decision pose, as safety_node publishes them.
+            if let Some(c) = drv.safety.detector().corridor() {
+                ep.on_labels(c.labels());
+            }
+            let t1 = Instant::now();
+            let Choice::Escape(angle) = ep.decide(learner.as_deref(), images) else {
+                break (free, t1);
+            };
+            record(&mut bag, &mut res.warnings, |b| {
+                b.ticks(&drv.take_ticks())?;
+                b.recovery(drv.time_ns(), ep.navigator().episode() as u32)
+            });
+            drv.recover(angle);
+            ep.recovery_done();
+            res.escapes += 1;
+            res.escapes_trapped += free.is_empty() as usize;
+            images = still_images(&mut drv, &mut ep);
+        };
         let first = ep.navigator().pending().map(|d| d.rule) == Some(SelectionRule::First);
         // The oracle overrides eq. 5's draw, but not Algorithm 1's first move (S).
         if learner.is_none() && spec.model == ModelKind::Oracle && !first && !free.is_empty() {
@@ -160,6 +188,12 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
         let predict_ms = t1.elapsed().as_secs_f64() * 1e3;
         let decision = ep.navigator().pending().expect("a decision is pending");
         let action = decision.action;
+        // What the laser said of the move taken, to compare with the bump it meets.
+        let decision_laser = drv
+            .safety
+            .detector()
+            .corridor()
+            .map(|c| c.free[action.index()]);
         record(&mut bag, &mut res.warnings, |b| {
             b.ticks(&drv.take_ticks())?;
             b.decision(drv.time_ns(), i as u32, decision)
@@ -208,6 +242,10 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
             .map(|l| l.layer_sizes())
             .unwrap_or_default();
         res.bumps += rec.bumped as usize;
+        if let (Some(laser), false) = (decision_laser, out.aborted) {
+            res.laser_checked += 1;
+            res.laser_agreed += (laser == !rec.bumped) as usize;
+        }
         res.train_ms.push(train_ms);
         res.predict_ms.push(predict_ms);
         res.rows.push(EpisodeRow {
@@ -288,6 +326,8 @@ pub fn specs(
                 episodes: cfg.episodes,
                 safety: safety.clone(),
                 nav: cfg.nav,
+                method: cfg.method,
+                tuning: cfg.tuning,
                 probes: probes.clone(),
                 probe_every: PROBE_EVERY,
                 record: match (out, cfg.recorded_run(), &cfg.record) {

@@ -156,8 +156,7 @@ pub fn sgd_step_ms(steps: usize) -> (f64, f64) {
         net.combined_step(
             &mean,
             imgs.iter(),
-            i % 3,
-            i % 2 == 0,
+            &crate::learn::Labels::one(crate::action::Action::ALL[i % 3], i % 2 == 0).targets(),
             cfg.learning_rate,
             cfg.lambda,
         );

@@ -88,6 +88,13 @@ pub struct LearnerParams {
     /// heads too little for a policy to form before eq. 5 settles on one move.
     #[serde(default = "one")]
     pub iterations: usize,
+    /// Layer-wise denoising steps (masking noise at `corruption`, every hidden layer, bottom
+    /// up) on each of the episode's own batches, beside the combined steps. The combined
+    /// objective trains on clean input (see [`crate::learn::network::Network::combined_step`]),
+    /// so without these the encoder's generative training sees masking noise only during
+    /// warm-up and Increment. Default 0 (the paper's settings as we read them).
+    #[serde(default)]
+    pub denoise_steps: usize,
     /// Batches of hard B_r examples Increment trains its new neurons on.
     pub increment_batches: usize,
     /// Batches of B_r screened by Increment for above-median reconstruction error.
@@ -119,6 +126,7 @@ impl LearnerParams {
             tau: 10_000,
             pool_batches: 2,
             iterations: 5,
+            denoise_steps: 0,
             increment_batches: 2,
             increment_candidates: 4,
             finetune_batches: 1,

@@ -44,8 +44,8 @@ use super::config::{LearnerConfig, LearnerParams, ModelKind};
 use super::controller::{AdaptAction, LossTracker, QController, State};
 use super::network::{Network, StepLoss};
 use super::pools::{PoolBatch, Pools};
-use super::{Adaptation, Learner, TrainReport};
-use crate::action::{Action, NUM_ACTIONS};
+use super::{Adaptation, Labels, Learner, TrainReport};
+use crate::action::NUM_ACTIONS;
 use crate::preprocess::{MeanImage, Observation, INPUT_DIM};
 use nalgebra::DMatrix;
 use rand::SeedableRng;
@@ -254,6 +254,23 @@ impl Model {
         }
     }
 
+    /// `denoise_steps` layer-wise denoising steps per hidden layer, bottom up, on each of
+    /// `batches` (the episode's new data; [`LearnerParams::denoise_steps`]).
+    fn denoise(&mut self, batches: &[PoolBatch]) {
+        for b in batches {
+            let imgs: Vec<&Observation> = b.images.iter().map(|a| a.as_ref()).collect();
+            let c = Network::centred(&self.mean_f32, &imgs);
+            let u = Network::unit(&imgs);
+            let (lr, p) = (self.cfg.learning_rate, self.cfg.corruption);
+            for l in 0..self.net.layers().len() {
+                for _ in 0..self.cfg.denoise_steps {
+                    self.net
+                        .layer_dae_step(l, &c, &u, lr, p, None, &mut self.rng);
+                }
+            }
+        }
+    }
+
     /// Layer-wise greedy pretraining on B_r, bottom layer first (the warm-up).
     fn pretrain(&mut self) {
         let Some(pools) = &self.pools else { return };
@@ -373,13 +390,12 @@ impl Model {
     }
 }
 
-/// One combined-objective step on a stored batch (head of the batch's move, its label).
+/// One combined-objective step on a stored batch (every labelled head).
 fn sgd(net: &mut Network, mean: &[f32], cfg: &LearnerConfig, batch: &PoolBatch) -> StepLoss {
     net.combined_step(
         mean,
         batch.images.iter().map(|a| a.as_ref()),
-        batch.action.index(),
-        batch.safe,
+        &batch.labels.targets(),
         cfg.learning_rate,
         cfg.lambda,
     )
@@ -390,8 +406,13 @@ impl Learner for Model {
         self.cfg.kind.name()
     }
 
-    fn train(&mut self, action: Action, images: &[Observation], safe: bool) -> TrainReport {
-        if images.is_empty() {
+    fn train_labelled(
+        &mut self,
+        images: &[Observation],
+        labels: Labels,
+        safe: bool,
+    ) -> TrainReport {
+        if images.is_empty() || labels.count() == 0 {
             return TrainReport::default();
         }
         for img in images {
@@ -400,8 +421,11 @@ impl Learner for Model {
         self.refresh_mean();
         let batches: Vec<PoolBatch> = images
             .chunks(self.cfg.batch_size)
-            .map(|c| PoolBatch::new(action, safe, c.iter().cloned().map(Arc::new).collect()))
+            .map(|c| PoolBatch::labelled(labels, c.iter().cloned().map(Arc::new).collect()))
             .collect();
+        if self.cfg.denoise_steps > 0 {
+            self.denoise(&batches);
+        }
         let (mut l_gen, mut l_disc) = (0.0f64, 0.0f64);
         for b in &batches {
             // The losses of the first pass are the ones the state and the reward see:
@@ -413,10 +437,12 @@ impl Learner for Model {
                 self.sgd(b);
             }
         }
-        let nb = batches.len() as f64;
+        // L_c per labelled head, so the controller's state keeps the paper's scale whether
+        // one head or three are labelled.
+        let nb = (batches.len() * labels.count()) as f64;
         // L_g per input value (the paper's sum / d), so the state's components are of
         // order 1 like L_c.
-        let l_gen = l_gen / nb / INPUT_DIM as f64;
+        let l_gen = l_gen / batches.len() as f64 / INPUT_DIM as f64;
         let l_disc = l_disc / nb;
         if let Some(p) = &mut self.pools {
             p.push_episode(&batches, safe);
@@ -455,6 +481,7 @@ impl Learner for Model {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::action::Action;
     use crate::learn::config::LearnerParams;
     use rand::Rng;
 

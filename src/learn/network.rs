@@ -93,10 +93,16 @@ pub struct Heads {
     pub c: DVector<f32>,
 }
 
+/// Targets of the heads for one batch: `Some(y)` for every head with a label (y = 1 safe,
+/// 0 blocked), `None` for a head the batch does not train. The paper labels one head per
+/// batch (the move taken); dense self-supervision labels all three.
+pub type HeadTargets = [Option<f32>; NUM_ACTIONS];
+
 /// The losses of one step, in the paper's units.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StepLoss {
-    /// L_disc: binary cross-entropy of the head, mean over the batch.
+    /// L_disc: binary cross-entropy of the labelled heads, each a mean over the batch,
+    /// summed over the heads (with one head, the paper's L_disc).
     pub l_disc: f32,
     /// L_gen: reconstruction cross-entropy summed over the d input values, mean over the
     /// batch (0 when the step had no generative term).
@@ -128,7 +134,7 @@ struct Workspace {
     tmp: Vec<DMatrix<f32>>,
     /// Reconstruction targets: the [0, 1] image, d x B.
     target: DMatrix<f32>,
-    /// Head outputs, then head deltas, length B.
+    /// Head outputs, then head deltas, K x B (head k's at k * B..), 0 for unlabelled heads.
     head: Vec<f32>,
     /// Layer-wise DAE scratch: [input | dR] (In x 2B), [dZ | H] (H x 2B), H x B.
     dae_lo: DMatrix<f32>,
@@ -323,7 +329,7 @@ impl Network {
             ensure(&mut ws.lo[0], self.input_dim, batch);
         }
         ensure(&mut ws.target, self.input_dim, batch);
-        ws.head.resize(batch, 0.0);
+        ws.head.resize(NUM_ACTIONS * batch, 0.0);
     }
 
     /// Loads a batch into the workspace: the centred image `x/255 - mean` as the input,
@@ -364,14 +370,13 @@ impl Network {
         self.ws.target.copy_from(target);
     }
 
-    /// Forward pass on the loaded input: hidden activations, head `action`'s outputs, and
-    /// (if `gen`) the full-stack reconstruction, fused with the start of its backward pass
-    /// (the bottom decoder's delta for weight `lambda`, and dG_1). Returns the losses
-    /// against label `y`.
+    /// Forward pass on the loaded input: hidden activations, the labelled heads' outputs,
+    /// and (if `gen`) the full-stack reconstruction, fused with the start of its backward
+    /// pass (the bottom decoder's delta for weight `lambda`, and dG_1). Returns the losses
+    /// against `targets`.
     pub(crate) fn forward_loss(
         &mut self,
-        action: usize,
-        y: f32,
+        targets: &HeadTargets,
         gen: bool,
         lambda: f32,
     ) -> StepLoss {
@@ -403,21 +408,26 @@ impl Network {
         {
             let hj = top.rows;
             let v = &self.heads.v;
-            let c = self.heads.c[action];
             let topm = if j == 0 { &ws.lo[0] } else { &ws.hi[j - 1] };
             let c0 = if j == 0 { 0 } else { b };
-            for i in 0..b {
-                let col = &topm.as_slice()[(c0 + i) * hj..(c0 + i + 1) * hj];
-                let mut z = c;
-                for (k, &h) in col.iter().enumerate() {
-                    z += v[(action, k)] * h;
+            ws.head.fill(0.0);
+            for (a, y) in targets.iter().enumerate() {
+                let Some(y) = *y else { continue };
+                let c = self.heads.c[a];
+                let mut head_loss = 0.0;
+                for i in 0..b {
+                    let col = &topm.as_slice()[(c0 + i) * hj..(c0 + i + 1) * hj];
+                    let mut z = c;
+                    for (k, &h) in col.iter().enumerate() {
+                        z += v[(a, k)] * h;
+                    }
+                    let (loss, p) = ce_logit(z, y);
+                    head_loss += loss;
+                    ws.head[a * b + i] = p;
                 }
-                let (loss, p) = ce_logit(z, y);
-                l_disc += loss;
-                ws.head[i] = p;
+                l_disc += head_loss / b as f32;
             }
         }
-        l_disc /= b as f32;
         // Decoder: G_J = A_J, G_{l-1} = sig(W_l^T G_l + b'_l); the bottom one is compared
         // with the [0, 1] image.
         let mut l_gen = 0.0;
@@ -474,13 +484,17 @@ impl Network {
     /// Backward pass after [`Network::forward_loss`] for L_disc + lambda L_gen: fills the
     /// deltas so that layer l's weight gradient is `hi[l] lo[l]^T` (or its first halves
     /// when `gen` is false).
-    pub(crate) fn backward(&mut self, action: usize, y: f32, lambda: f32, gen: bool) {
+    pub(crate) fn backward(&mut self, targets: &HeadTargets, lambda: f32, gen: bool) {
         let j = self.layers.len();
         let b = self.ws.batch;
         let bf = b as f32;
         let ws = &mut self.ws;
-        for p in ws.head.iter_mut() {
-            *p = (*p - y) / bf;
+        for (a, y) in targets.iter().enumerate() {
+            if let Some(y) = *y {
+                for p in &mut ws.head[a * b..(a + 1) * b] {
+                    *p = (*p - y) / bf;
+                }
+            }
         }
         if j == 0 {
             return;
@@ -507,17 +521,20 @@ impl Network {
         } else {
             ws.tmp[j - 1].fill(0.0);
         }
-        // dA_J = v_a e^T (+ dG_J, already in tmp[J-1]); dZ_J = dA_J * A_J (1 - A_J).
+        // dA_J = sum_a v_a e_a^T (+ dG_J, already in tmp[J-1]); dZ_J = dA_J * A_J (1 - A_J).
         {
             let h = self.layers[j - 1].size();
             let hi = ws.hi[j - 1].as_mut_slice();
             let (dz, a) = hi.split_at_mut(b * h);
             let da = ws.tmp[j - 1].as_slice();
+            let labelled: Vec<usize> = (0..NUM_ACTIONS).filter(|&k| targets[k].is_some()).collect();
             for i in 0..b {
-                let e = ws.head[i];
                 for k in 0..h {
                     let av = a[i * h + k];
-                    let g = da[i * h + k] + self.heads.v[(action, k)] * e;
+                    let mut g = da[i * h + k];
+                    for &act in &labelled {
+                        g += self.heads.v[(act, k)] * ws.head[act * b + i];
+                    }
                     dz[i * h + k] = g * av * (1.0 - av);
                 }
             }
@@ -538,10 +555,10 @@ impl Network {
         }
     }
 
-    /// SGD update from the deltas of [`Network::backward`]: every layer, and head
-    /// `action`. With `gen`, each layer's gradient includes the decoder term and the
-    /// decoder bias is updated.
-    pub(crate) fn apply(&mut self, action: usize, lr: f32, gen: bool) {
+    /// SGD update from the deltas of [`Network::backward`]: every layer, and every labelled
+    /// head. With `gen`, each layer's gradient includes the decoder term and the decoder
+    /// bias is updated.
+    pub(crate) fn apply(&mut self, targets: &HeadTargets, lr: f32, gen: bool) {
         let j = self.layers.len();
         let b = self.ws.batch;
         let ws = &self.ws;
@@ -556,27 +573,30 @@ impl Network {
                 bias_step(&mut layer.b_prime, &ws.lo[l], b, b, 0, lr);
             }
         }
-        // Head a: v_a -= lr e A_J^T, c_a -= lr sum e.
+        // Each labelled head a: v_a -= lr e_a A_J^T, c_a -= lr sum e_a.
         let (topm, c0) = if j == 0 {
             (&ws.lo[0], 0)
         } else {
             (&ws.hi[j - 1], b)
         };
         let hj = topm.nrows();
-        let mut dc = 0.0;
-        for i in 0..b {
-            let e = ws.head[i];
-            dc += e;
-            let col = &topm.as_slice()[(c0 + i) * hj..(c0 + i + 1) * hj];
-            for (kk, &h) in col.iter().enumerate() {
-                self.heads.v[(action, kk)] -= lr * e * h;
+        for action in (0..NUM_ACTIONS).filter(|&k| targets[k].is_some()) {
+            let mut dc = 0.0;
+            for i in 0..b {
+                let e = ws.head[action * b + i];
+                dc += e;
+                let col = &topm.as_slice()[(c0 + i) * hj..(c0 + i + 1) * hj];
+                for (kk, &h) in col.iter().enumerate() {
+                    self.heads.v[(action, kk)] -= lr * e * h;
+                }
             }
+            self.heads.c[action] -= lr * dc;
         }
-        self.heads.c[action] -= lr * dc;
     }
 
     /// One SGD step of the combined objective L_disc + lambda * L_gen (ALGORITHM.md 1) on
-    /// a batch labelled `safe`, training head `action` and every hidden layer.
+    /// a batch with head targets `targets`, training every labelled head and every hidden
+    /// layer.
     ///
     /// The input is **clean**: masking noise belongs to the generative, layer-wise
     /// training ([`Network::layer_dae_step`]; ALGORITHM.md 1, "for generative training"),
@@ -587,8 +607,7 @@ impl Network {
         &mut self,
         mean: &[f32],
         images: I,
-        action: usize,
-        safe: bool,
+        targets: &HeadTargets,
         lr: f32,
         lambda: f32,
     ) -> StepLoss
@@ -596,18 +615,17 @@ impl Network {
         I: ExactSizeIterator<Item = &'a Observation>,
     {
         self.load_batch(mean, images);
-        let y = if safe { 1.0 } else { 0.0 };
         let gen = lambda != 0.0 && !self.layers.is_empty();
-        let loss = self.forward_loss(action, y, gen, lambda);
-        self.backward(action, y, lambda, gen);
-        self.apply(action, lr, gen);
+        let loss = self.forward_loss(targets, gen, lambda);
+        self.backward(targets, lambda, gen);
+        self.apply(targets, lr, gen);
         loss
     }
 
     /// Dense gradients of the last backward pass, for the finite-difference tests:
-    /// per layer (dW, db, db'), then (dv_a, dc_a).
+    /// per layer (dW, db, db'), then head `action`'s (dv_a, dc_a).
     #[cfg(test)]
-    pub(crate) fn dense_grads(&self, gen: bool) -> DenseGrads {
+    pub(crate) fn dense_grads(&self, gen: bool, action: usize) -> DenseGrads {
         let b = self.ws.batch;
         let k = if gen { 2 * b } else { b };
         let mut out = Vec::new();
@@ -638,7 +656,7 @@ impl Network {
         let mut dv = DVector::zeros(hj);
         let mut dc = 0.0;
         for i in 0..b {
-            let e = self.ws.head[i];
+            let e = self.ws.head[action * b + i];
             dc += e;
             for kk in 0..hj {
                 dv[kk] += e * topm[(kk, c0 + i)];
@@ -928,6 +946,80 @@ mod tests {
         );
     }
 
+    fn one_head(a: usize, y: f32) -> HeadTargets {
+        let mut t = [None; NUM_ACTIONS];
+        t[a] = Some(y);
+        t
+    }
+
+    /// Dense labels (all three heads, section "dense self-supervision" of the README): the
+    /// objective is the sum of the heads' L_disc plus lambda L_gen; every head's and the
+    /// shared layers' gradients match finite differences, and a head left unlabelled gets
+    /// no update.
+    #[test]
+    fn gradient_check_three_labelled_heads() {
+        let mut rng = ChaCha8Rng::seed_from_u64(27);
+        let mut net = Network::new(12, &[6, 4], &mut rng);
+        randomise(&mut net, &mut rng);
+        let (c, u) = rand_batch(12, 3, &mut rng);
+        let lambda = 0.2f32;
+        let t: HeadTargets = [Some(1.0), Some(0.0), Some(1.0)];
+        net.load_raw(&c, &u);
+        let s = net.forward_loss(&t, true, lambda);
+        // The summed L_disc equals the sum of the three single-head losses.
+        let mut single = 0.0;
+        for a in 0..3 {
+            let mut n = net.clone();
+            n.load_raw(&c, &u);
+            single += n
+                .forward_loss(&one_head(a, t[a].unwrap()), true, lambda)
+                .l_disc;
+        }
+        assert!((s.l_disc - single).abs() < 1e-5, "{} vs {single}", s.l_disc);
+        net.backward(&t, lambda, true);
+        let mut loss = |n: &mut Network| {
+            n.load_raw(&c, &u);
+            let s = n.forward_loss(&t, true, lambda);
+            s.l_disc as f64 + lambda as f64 * s.l_gen as f64
+        };
+        // Every head's gradients before any check: a check's forward pass overwrites them.
+        let all: Vec<DenseGrads> = (0..3).map(|a| net.dense_grads(true, a)).collect();
+        for (a, (grads, dv, dc)) in all.into_iter().enumerate() {
+            check_param(
+                &mut net,
+                &mut |n| &mut n.heads_mut().v[(a, 1)],
+                dv[1],
+                &mut loss,
+                "v",
+            );
+            check_param(
+                &mut net,
+                &mut |n| &mut n.heads_mut().c[a],
+                dc,
+                &mut loss,
+                "c",
+            );
+            check_param(
+                &mut net,
+                &mut |n| &mut n.layers_mut()[0].w[(2, 5)],
+                grads[0].0[(2, 5)],
+                &mut loss,
+                "W0",
+            );
+        }
+        // Head 1 unlabelled: a step leaves its weights alone, the others move.
+        let before = net.heads().clone();
+        let t2: HeadTargets = [Some(1.0), None, Some(0.0)];
+        net.load_raw(&c, &u);
+        net.forward_loss(&t2, true, lambda);
+        net.backward(&t2, lambda, true);
+        net.apply(&t2, 0.5, true);
+        assert_eq!(net.heads().v.row(1), before.v.row(1));
+        assert_eq!(net.heads().c[1], before.c[1]);
+        assert_ne!(net.heads().v.row(0), before.v.row(0));
+        assert_ne!(net.heads().c[2], before.c[2]);
+    }
+
     /// Combined objective through 3 layers: every layer's W, b, b', and the head.
     #[test]
     fn gradient_check_combined_three_layers() {
@@ -935,14 +1027,15 @@ mod tests {
         let mut net = Network::new(12, &[6, 5, 4], &mut rng);
         randomise(&mut net, &mut rng);
         let (c, u) = rand_batch(12, 3, &mut rng);
-        let (action, y, lambda) = (1usize, 1.0f32, 0.3f32);
+        let (action, lambda) = (1usize, 0.3f32);
+        let t = one_head(action, 1.0);
         net.load_raw(&c, &u);
-        net.forward_loss(action, y, true, lambda);
-        net.backward(action, y, lambda, true);
-        let (grads, dv, dc) = net.dense_grads(true);
+        net.forward_loss(&t, true, lambda);
+        net.backward(&t, lambda, true);
+        let (grads, dv, dc) = net.dense_grads(true, action);
         let mut loss = |n: &mut Network| {
             n.load_raw(&c, &u);
-            let s = n.forward_loss(action, y, true, lambda);
+            let s = n.forward_loss(&t, true, lambda);
             s.l_disc as f64 + lambda as f64 * s.l_gen as f64
         };
         for l in 0..3 {
@@ -997,14 +1090,15 @@ mod tests {
         let mut net = Network::new(d, &[4, 3], &mut rng);
         randomise(&mut net, &mut rng);
         let (c, u) = rand_batch(d, 2, &mut rng);
-        let (action, y, lambda) = (0usize, 0.0f32, 0.05f32);
+        let (action, lambda) = (0usize, 0.05f32);
+        let t = one_head(action, 0.0);
         net.load_raw(&c, &u);
-        net.forward_loss(action, y, true, lambda);
-        net.backward(action, y, lambda, true);
-        let (grads, _, _) = net.dense_grads(true);
+        net.forward_loss(&t, true, lambda);
+        net.backward(&t, lambda, true);
+        let (grads, _, _) = net.dense_grads(true, action);
         let mut loss = |n: &mut Network| {
             n.load_raw(&c, &u);
-            let s = n.forward_loss(action, y, true, lambda);
+            let s = n.forward_loss(&t, true, lambda);
             s.l_disc as f64 + lambda as f64 * s.l_gen as f64
         };
         for &(r, cc) in &[(0usize, 5usize), (2, 600), (3, 1090)] {
@@ -1041,13 +1135,14 @@ mod tests {
             let mut net = Network::new(10, &hidden, &mut rng);
             randomise(&mut net, &mut rng);
             let (c, u) = rand_batch(10, 4, &mut rng);
+            let t = one_head(2, 0.0);
             net.load_raw(&c, &u);
-            net.forward_loss(2, 0.0, false, 0.0);
-            net.backward(2, 0.0, 0.0, false);
-            let (grads, dv, dc) = net.dense_grads(false);
+            net.forward_loss(&t, false, 0.0);
+            net.backward(&t, 0.0, false);
+            let (grads, dv, dc) = net.dense_grads(false, 2);
             let mut loss = |n: &mut Network| {
                 n.load_raw(&c, &u);
-                n.forward_loss(2, 0.0, false, 0.0).l_disc as f64
+                n.forward_loss(&t, false, 0.0).l_disc as f64
             };
             for k in 0..dv.len().min(5) {
                 check_param(

@@ -10,6 +10,7 @@
 //! checkpoint. Decoding checks every length and index: a truncated or foreign buffer gives a
 //! [`PoolDecodeError`], never a panic.
 
+use super::Labels;
 use crate::action::Action;
 use crate::preprocess::{Observation, INPUT_DIM};
 use rand::Rng;
@@ -21,26 +22,26 @@ use thiserror::Error;
 /// The paper's pool size tau, in batches (section 5: "tau = 10000").
 pub const PAPER_TAU: usize = 10_000;
 
-/// One stored batch: the images seen when `action` was chosen (up to 5, the paper's batch
-/// size), all labelled `safe` (y = 1) or bumped (y = 0).
+/// One stored batch: images seen at one decision (up to 5, the paper's batch size) and the
+/// labels of the heads they train: the move taken by its bump (y = 1 safe, 0 bumped), and
+/// with dense self-supervision the other moves too.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PoolBatch {
-    /// The move whose head this batch trains.
-    pub action: Action,
-    /// The label of every image: `true` if the move ended without a bump (y = 1).
-    pub safe: bool,
+    /// The label of every image, per move.
+    pub labels: Labels,
     /// The images, shared with the other pool and with the learner.
     pub images: Vec<Arc<Observation>>,
 }
 
 impl PoolBatch {
-    /// A batch of `action` labelled `safe` made of `images`.
+    /// A batch of `action` labelled `safe` made of `images` (the paper's single label).
     pub fn new(action: Action, safe: bool, images: Vec<Arc<Observation>>) -> Self {
-        PoolBatch {
-            action,
-            safe,
-            images,
-        }
+        PoolBatch::labelled(Labels::one(action, safe), images)
+    }
+
+    /// A batch with `labels` made of `images`.
+    pub fn labelled(labels: Labels, images: Vec<Arc<Observation>>) -> Self {
+        PoolBatch { labels, images }
     }
 }
 
@@ -365,12 +366,14 @@ impl Pools {
 //   magic "RADAEPL" + version byte 1, kind byte (1 = B_r, 2 = B_ft, 3 = both),
 //   n_images u32, then n_images x INPUT_DIM raw grey levels,
 //   then one section per pool: tau u64, [B_ft only: previous outcome u8: 0 none, 1 safe,
-//   2 bumped], n_batches u32, per batch: action u8, safe u8, n u32, n x u32 image index.
+//   2 bumped], n_batches u32, per batch: labels u8 ([`Labels::to_byte`]), n u32, n x u32
+//   image index. Version 1 (one label per batch) had action u8, safe u8 for the labels
+//   byte; it is still read.
 // The buffer must be consumed exactly.
 // ---------------------------------------------------------------------------------------
 
 const MAGIC: &[u8; 7] = b"RADAEPL";
-const VERSION: u8 = 1;
+const VERSION: u8 = 2;
 const KIND_REPLAY: u8 = 1;
 const KIND_FINE_TUNE: u8 = 2;
 const KIND_BOTH: u8 = 3;
@@ -458,8 +461,7 @@ impl Encoder {
         }
         s.extend_from_slice(&(batches.len() as u32).to_le_bytes());
         for b in batches {
-            s.push(b.action.index() as u8);
-            s.push(b.safe as u8);
+            s.push(b.labels.to_byte());
             // Counts fit u32: 2^32 images would not fit in memory.
             s.extend_from_slice(&(b.images.len() as u32).to_le_bytes());
             for img in &b.images {
@@ -489,6 +491,7 @@ struct Decoder<'a> {
     buf: &'a [u8],
     pos: usize,
     images: Vec<Arc<Observation>>,
+    version: u8,
 }
 
 impl<'a> Decoder<'a> {
@@ -497,14 +500,16 @@ impl<'a> Decoder<'a> {
             buf,
             pos: 0,
             images: Vec::new(),
+            version: VERSION,
         };
         if d.take(MAGIC.len()).map_err(|_| PoolDecodeError::BadMagic)? != MAGIC {
             return Err(PoolDecodeError::BadMagic);
         }
         let version = d.u8()?;
-        if version != VERSION {
+        if !(1..=VERSION).contains(&version) {
             return Err(PoolDecodeError::UnsupportedVersion(version));
         }
+        d.version = version;
         let found = d.u8()?;
         if found != kind {
             return Err(PoolDecodeError::WrongKind {
@@ -585,9 +590,14 @@ impl<'a> Decoder<'a> {
         // Each batch takes at least 6 bytes: never reserve more than the buffer can hold.
         let mut batches = VecDeque::with_capacity(len.min((self.buf.len() - self.pos) / 6));
         for _ in 0..len {
-            let a = self.u8()?;
-            let action = Action::from_index(a as usize).ok_or(PoolDecodeError::BadAction(a))?;
-            let safe = self.bool()?;
+            let labels = if self.version == 1 {
+                let a = self.u8()?;
+                let action = Action::from_index(a as usize).ok_or(PoolDecodeError::BadAction(a))?;
+                Labels::one(action, self.bool()?)
+            } else {
+                let b = self.u8()?;
+                Labels::from_byte(b).ok_or(PoolDecodeError::BadFlag(b))?
+            };
             let n = self.u32()? as usize;
             let mut images = Vec::with_capacity(n.min((self.buf.len() - self.pos) / 4));
             for _ in 0..n {
@@ -601,11 +611,7 @@ impl<'a> Decoder<'a> {
                     })?;
                 images.push(Arc::clone(img));
             }
-            batches.push_back(PoolBatch {
-                action,
-                safe,
-                images,
-            });
+            batches.push_back(PoolBatch { labels, images });
         }
         Ok((tau, prev, batches))
     }
@@ -977,11 +983,11 @@ mod tests {
             Pools::from_bytes(b"{\"json\": true}"),
             Err(PoolDecodeError::BadMagic)
         );
-        let mut v2 = bytes.clone();
-        v2[7] = 2;
+        let mut v3 = bytes.clone();
+        v3[7] = 3;
         assert_eq!(
-            Pools::from_bytes(&v2),
-            Err(PoolDecodeError::UnsupportedVersion(2))
+            Pools::from_bytes(&v3),
+            Err(PoolDecodeError::UnsupportedVersion(3))
         );
         // A huge image count must not allocate: it is a truncation.
         let mut huge = bytes[..9].to_vec();
@@ -1048,20 +1054,30 @@ mod tests {
             Err(PoolDecodeError::OverCapacity { len: 1, tau: 0 })
         );
         let batch0 = sec + 8 + 4;
-        let mut action = good.clone();
-        action[batch0] = 3;
+        // Labels byte: 3 in a move's 2 bits, or bits above the three moves, are no labels.
+        for bad in [3u8, 0x40] {
+            let mut flag = good.clone();
+            flag[batch0] = bad;
+            assert_eq!(
+                ReplayPool::from_bytes(&flag),
+                Err(PoolDecodeError::BadFlag(bad))
+            );
+        }
+        // Version 1 (action u8, safe u8 per batch) is still read, as one label.
+        let mut v1 = good[..batch0].to_vec();
+        v1[7] = 1;
+        v1.extend_from_slice(&[2, 0]);
+        v1.extend_from_slice(&good[batch0 + 1..]);
+        let old = ReplayPool::from_bytes(&v1).unwrap();
+        let labels = old.iter().next().unwrap().labels;
+        assert_eq!(labels, Labels::one(Action::Right, false));
+        v1[batch0] = 3;
         assert_eq!(
-            ReplayPool::from_bytes(&action),
+            ReplayPool::from_bytes(&v1),
             Err(PoolDecodeError::BadAction(3))
         );
-        let mut flag = good.clone();
-        flag[batch0 + 1] = 2;
-        assert_eq!(
-            ReplayPool::from_bytes(&flag),
-            Err(PoolDecodeError::BadFlag(2))
-        );
         let mut index = good.clone();
-        index[batch0 + 6..batch0 + 10].copy_from_slice(&1u32.to_le_bytes());
+        index[batch0 + 5..batch0 + 9].copy_from_slice(&1u32.to_le_bytes());
         assert_eq!(
             ReplayPool::from_bytes(&index),
             Err(PoolDecodeError::BadImageIndex {

@@ -20,7 +20,7 @@
 //!     next = ep.on_frame(frame());
 //! }
 //! let Next::Decide(images) = next else { panic!("still frames make a decision") };
-//! assert_eq!(ep.decide(Some(&model), images).action, Action::Straight);
+//! assert_eq!(ep.decide(Some(&model), images).decision().unwrap().action, Action::Straight);
 //! ep.started();
 //! for _ in 0..30 {
 //!     ep.on_frame(frame()); // 10 Hz frames while the move runs
@@ -31,8 +31,8 @@
 //! assert!(matches!(next, Next::Decide(ref imgs) if imgs.len() == 15));
 //! ```
 
-use super::navigator::{decision_images, Decision, EpisodeRecord, Navigator};
-use crate::learn::Learner;
+use super::navigator::{decision_images, Choice, EpisodeRecord, Navigator};
+use crate::learn::{Labels, Learner};
 use crate::preprocess::Observation;
 
 /// Frames a decision at a pose reached by a reverse (or at the start) is made from: one
@@ -76,6 +76,7 @@ pub struct EpisodeLoop {
     phase: Phase,
     frames: Vec<Observation>,
     still_frames: usize,
+    labels: Option<Labels>,
 }
 
 impl EpisodeLoop {
@@ -86,6 +87,7 @@ impl EpisodeLoop {
             phase: Phase::Still,
             frames: Vec::new(),
             still_frames: STILL_FRAMES,
+            labels: None,
         }
     }
 
@@ -124,22 +126,37 @@ impl EpisodeLoop {
         }
     }
 
+    /// The laser's labels of L, S and R from the latest scan
+    /// ([`crate::safety::corridor`]): the next decision takes the latest ones given since
+    /// its move began (with [`crate::nav::navigator::Supervision::Laser`]).
+    pub fn on_labels(&mut self, labels: Labels) {
+        self.labels = Some(labels);
+    }
+
     /// Chooses the next move from `images`: S on the first episode (Algorithm 1), eq. 5 on
-    /// `learner`'s probabilities after, a uniform draw without a learner.
+    /// `learner`'s probabilities after, a uniform draw without a learner; or an escape
+    /// turn (then call [`EpisodeLoop::recovery_done`] when it ends).
     pub fn decide<L: Learner + ?Sized>(
         &mut self,
         learner: Option<&L>,
         images: Vec<Observation>,
-    ) -> &Decision {
-        self.phase = Phase::Decided;
+    ) -> Choice<'_> {
         self.frames.clear();
-        self.nav.next_decision(learner, images)
+        let labels = self.labels;
+        let choice = self.nav.next_decision(learner, images, labels);
+        self.phase = match choice {
+            Choice::Move(_) => Phase::Decided,
+            Choice::Escape(_) => Phase::Recovering,
+        };
+        choice
     }
 
-    /// The decided move began: its frames are collected from now on.
+    /// The decided move began: its frames are collected from now on, and labels given
+    /// before it no longer describe the robot's pose.
     pub fn started(&mut self) {
         self.phase = Phase::Moving;
         self.frames.clear();
+        self.labels = None;
     }
 
     /// The move bumped: frames after this do not belong to the decision.
@@ -185,11 +202,13 @@ impl EpisodeLoop {
         self.frames.clear();
     }
 
-    /// The recovery turn ended (however it ended): collect still frames afresh.
+    /// The recovery turn ended (however it ended): collect still frames afresh; labels
+    /// given before or during the turn no longer describe the robot's heading.
     pub fn recovery_done(&mut self) {
         self.nav.recovered();
         self.phase = Phase::Still;
         self.frames.clear();
+        self.labels = None;
     }
 }
 
@@ -220,7 +239,10 @@ mod tests {
         let imgs = still(&mut ep);
         assert_eq!(imgs.len(), STILL_FRAMES);
         assert_eq!(
-            ep.decide::<crate::learn::model::Model>(None, imgs).action,
+            ep.decide::<crate::learn::model::Model>(None, imgs)
+                .decision()
+                .unwrap()
+                .action,
             Action::Straight
         );
         ep.started();

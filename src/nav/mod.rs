@@ -6,4 +6,4 @@ pub mod metrics;
 pub mod navigator;
 pub mod select;
 
-pub use navigator::{Decision, EpisodeRecord, NavConfig, Navigator};
+pub use navigator::{Choice, Decision, EpisodeRecord, NavConfig, Navigator, Supervision};

@@ -1,13 +1,50 @@
 //! Algorithm 1: label each move by its outcome, train the head of the move taken, choose
 //! the next move. World-agnostic: the in-process experiment and `radae_node` both drive it.
 
-use super::select::{ActionSelector, SelectionConfig, SelectionConfigError, SelectionRule};
+use super::select::{
+    ActionSelector, SelectionConfig, SelectionConfigError, SelectionMode, SelectionRule,
+};
 use crate::action::{Action, NUM_ACTIONS};
-use crate::learn::{Learner, TrainReport};
+use crate::learn::{Labels, Learner, TrainReport};
 use crate::preprocess::Observation;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+
+/// What labels a decision's images (README, "Dense self-supervision").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Supervision {
+    /// The paper's Algorithm 1: only the move taken, by whether it bumped.
+    #[default]
+    Bump,
+    /// Also the other moves, by the laser's corridor test at the decision pose
+    /// ([`crate::safety::corridor`]); the move taken keeps its bump label.
+    Laser,
+}
+
+impl Supervision {
+    /// The name on the command line and in results.json: `bump` or `laser`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Supervision::Bump => "bump",
+            Supervision::Laser => "laser",
+        }
+    }
+}
+
+impl std::str::FromStr for Supervision {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "bump" => Ok(Supervision::Bump),
+            "laser" => Ok(Supervision::Laser),
+            _ => Err(format!(
+                "unknown supervision {s:?} (expected bump or laser)"
+            )),
+        }
+    }
+}
 
 /// Settings of the navigation loop.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -20,6 +57,17 @@ pub struct NavConfig {
     /// facing a wall or in a corner) the loop asks for a recovery turn before the next
     /// decision. Not in the paper, whose Algorithm 1 would retry for ever; 0 disables it.
     pub trap_bumps: usize,
+    /// How the move is chosen among the candidates (eq. 5 or greedy).
+    #[serde(default)]
+    pub selection_mode: SelectionMode,
+    /// What labels the decision's images.
+    #[serde(default)]
+    pub supervision: Supervision,
+    /// When no head is above mu1, turn half a turn in place (an escape: a recovery, not an
+    /// episode) instead of eq. 5's random move. Not twice in a row: after an escape eq. 5
+    /// decides whatever the heads say. Not in the paper.
+    #[serde(default)]
+    pub escape: bool,
 }
 
 impl Default for NavConfig {
@@ -28,6 +76,9 @@ impl Default for NavConfig {
             selection: SelectionConfig::default(),
             batch_size: 5,
             trap_bumps: 3,
+            selection_mode: SelectionMode::Eq5,
+            supervision: Supervision::Bump,
+            escape: false,
         }
     }
 }
@@ -40,6 +91,9 @@ impl NavConfig {
             selector,
             batch_size: self.batch_size.max(1),
             trap_bumps: self.trap_bumps,
+            selection_mode: self.selection_mode,
+            supervision: self.supervision,
+            escape: self.escape,
         })
     }
 }
@@ -50,6 +104,9 @@ pub struct ValidNavConfig {
     selector: ActionSelector,
     batch_size: usize,
     trap_bumps: usize,
+    selection_mode: SelectionMode,
+    supervision: Supervision,
+    escape: bool,
 }
 
 /// A choice of move, with what it was based on.
@@ -63,6 +120,28 @@ pub struct Decision {
     pub rule: SelectionRule,
     /// The images the choice was made from; they are labelled by the move's outcome.
     pub images: Vec<Observation>,
+    /// The laser's labels at the decision pose, with [`Supervision::Laser`] (else none).
+    pub labels: Labels,
+}
+
+/// What the navigator chose to do next.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Choice<'a> {
+    /// Execute this decision's move.
+    Move(&'a Decision),
+    /// No head is above mu1: turn in place by this angle (rad, counter-clockwise), then
+    /// decide again from new images. Not an episode.
+    Escape(f64),
+}
+
+impl<'a> Choice<'a> {
+    /// The decision, unless this is an escape.
+    pub fn decision(&self) -> Option<&'a Decision> {
+        match self {
+            Choice::Move(d) => Some(d),
+            Choice::Escape(_) => None,
+        }
+    }
 }
 
 /// What one episode (one move) gave.
@@ -78,6 +157,10 @@ pub struct EpisodeRecord {
     pub rule: SelectionRule,
     /// Whether the move ended in a bump (y = 0).
     pub bumped: bool,
+    /// The labels the learner was trained with (the move taken's, and with laser
+    /// supervision the others').
+    #[serde(default)]
+    pub labels: Labels,
     /// The learner's report, when it was trained (not on episode 0: Algorithm 1's i > 0).
     pub report: Option<TrainReport>,
 }
@@ -104,6 +187,8 @@ pub struct Navigator {
     episode: usize,
     pending: Option<Decision>,
     bumps_in_a_row: usize,
+    escaped: bool,
+    escapes: usize,
 }
 
 /// Keeps the later half of the whole batches of `frames` (the ones nearest the decision
@@ -139,7 +224,19 @@ impl Navigator {
             episode: 0,
             pending: None,
             bumps_in_a_row: 0,
+            escaped: false,
+            escapes: 0,
         }
+    }
+
+    /// Escapes so far ([`NavConfig::escape`]).
+    pub fn escapes(&self) -> usize {
+        self.escapes
+    }
+
+    /// What labels decisions.
+    pub fn supervision(&self) -> Supervision {
+        self.cfg.supervision
     }
 
     /// Index of the episode about to run (or running).
@@ -179,24 +276,44 @@ impl Navigator {
             probs: [f32::NAN; NUM_ACTIONS],
             rule: SelectionRule::First,
             images,
+            labels: Labels::NONE,
         });
         self.pending.as_ref().expect("just set")
     }
 
-    /// Algorithm 1's next decision from `images`: S on the first episode, then eq. 5 on
-    /// `learner`'s probabilities, or without a learner eq. 5 on none (a uniform draw).
+    /// Algorithm 1's next decision from `images` (with the laser's `labels` at the
+    /// decision pose, kept with [`Supervision::Laser`]): S on the first episode, then eq. 5
+    /// on `learner`'s probabilities, or without a learner eq. 5 on none (a uniform draw).
+    /// With [`NavConfig::escape`], a learner's heads all at or below mu1 give an escape
+    /// instead (not twice in a row).
     pub fn next_decision<L: Learner + ?Sized>(
         &mut self,
         learner: Option<&L>,
         images: Vec<Observation>,
-    ) -> &Decision {
+        labels: Option<Labels>,
+    ) -> Choice<'_> {
         if self.episode == 0 && self.pending.is_none() {
-            return self.first_decision(images);
+            return Choice::Move(self.first_decision(images));
         }
-        match learner {
-            Some(l) => self.decide(l, images),
-            None => self.decide_from([f32::NAN; NUM_ACTIONS], images),
+        let probs = match learner {
+            Some(l) => l.predict(&images),
+            None => [f32::NAN; NUM_ACTIONS],
+        };
+        let escape = self.cfg.escape
+            && learner.is_some()
+            && !self.escaped
+            && !self.cfg.selector.has_candidate(probs);
+        self.escaped = escape;
+        if escape {
+            self.pending = None;
+            self.escapes += 1;
+            return Choice::Escape(super::episode::RECOVERY_TURN);
         }
+        self.decide_from(probs, images);
+        if let (Some(d), Supervision::Laser) = (self.pending.as_mut(), self.cfg.supervision) {
+            d.labels = labels.unwrap_or(Labels::NONE);
+        }
+        Choice::Move(self.pending.as_ref().expect("just set"))
     }
 
     /// Chooses the next move by eq. 5 from `images` (taken at the current pose: the end of
@@ -216,12 +333,16 @@ impl Navigator {
         probs: [f32; NUM_ACTIONS],
         images: Vec<Observation>,
     ) -> &Decision {
-        let (action, rule) = self.cfg.selector.select(probs, &mut self.rng);
+        let (action, rule) =
+            self.cfg
+                .selector
+                .select_with(self.cfg.selection_mode, probs, &mut self.rng);
         self.pending = Some(Decision {
             action,
             probs,
             rule,
             images,
+            labels: Labels::NONE,
         });
         self.pending.as_ref().expect("just set")
     }
@@ -233,8 +354,9 @@ impl Navigator {
         }
     }
 
-    /// Ends the episode: labels the decision images y = 1 (no bump) or y = 0 (bump) and
-    /// trains the head of the move taken (Algorithm 1; skipped for i = 0).
+    /// Ends the episode: labels the decision images y = 1 (no bump) or y = 0 (bump) for
+    /// the move taken, adds the decision's laser labels of the other moves, and trains the
+    /// labelled heads (Algorithm 1; skipped for i = 0).
     ///
     /// # Panics
     /// If no decision is pending (call [`Navigator::first_decision`] or
@@ -248,9 +370,11 @@ impl Navigator {
             .pending
             .take()
             .expect("finish_episode needs a pending decision");
+        // The bump the move met is the truth for the move taken, whatever the laser said.
+        let labels = d.labels.with(d.action, Some(!bumped));
         let report = match learner {
             Some(l) if self.episode > 0 && !d.images.is_empty() => {
-                Some(l.train(d.action, &d.images, !bumped))
+                Some(l.train_labelled(&d.images, labels, !bumped))
             }
             _ => None,
         };
@@ -260,6 +384,7 @@ impl Navigator {
             probs: d.probs,
             rule: d.rule,
             bumped,
+            labels,
             report,
         };
         self.episode += 1;
@@ -287,7 +412,7 @@ mod tests {
 
     /// Records what it was trained on; predicts fixed probabilities.
     struct Spy {
-        trained: Vec<(Action, usize, bool)>,
+        trained: Vec<(Labels, usize)>,
         p: [f32; 3],
     }
 
@@ -295,8 +420,13 @@ mod tests {
         fn name(&self) -> &'static str {
             "spy"
         }
-        fn train(&mut self, a: Action, images: &[Observation], safe: bool) -> TrainReport {
-            self.trained.push((a, images.len(), safe));
+        fn train_labelled(
+            &mut self,
+            images: &[Observation],
+            labels: Labels,
+            _safe: bool,
+        ) -> TrainReport {
+            self.trained.push((labels, images.len()));
             TrainReport::default()
         }
         fn predict(&self, _: &[Observation]) -> [f32; 3] {
@@ -364,7 +494,7 @@ mod tests {
         assert!(r1.bumped && r1.report.is_some());
         assert_eq!(r1.p_taken(), 0.8);
         // The bumped move's head is trained with y = 0 on the 2 decision images.
-        assert_eq!(spy.trained, vec![(Action::Right, 2, false)]);
+        assert_eq!(spy.trained, vec![(Labels::one(Action::Right, false), 2)]);
         assert_eq!(nav.episode(), 2);
         assert!(!nav.needs_recovery());
         for _ in 0..2 {
@@ -374,6 +504,103 @@ mod tests {
         assert!(nav.needs_recovery(), "three bumps in a row");
         nav.recovered();
         assert!(!nav.needs_recovery());
+    }
+
+    fn cfg(f: impl FnOnce(&mut NavConfig)) -> ValidNavConfig {
+        let mut c = NavConfig::default();
+        f(&mut c);
+        c.validate().unwrap()
+    }
+
+    #[test]
+    fn laser_labels_join_the_bump_label_of_the_move_taken() {
+        let laser = Labels([Some(true), Some(true), Some(false)]);
+        for (sup, want) in [
+            (Supervision::Bump, Labels::one(Action::Right, false)),
+            // The move taken (R, p 0.8) bumped: its bump label wins over the laser's.
+            (
+                Supervision::Laser,
+                Labels([Some(true), Some(true), Some(false)]),
+            ),
+        ] {
+            let mut nav = Navigator::new(cfg(|c| c.supervision = sup), 1);
+            let mut spy = Spy {
+                trained: vec![],
+                p: [0.1, 0.2, 0.8],
+            };
+            nav.first_decision(vec![obs(1)]);
+            nav.finish_episode(Some(&mut spy), false);
+            let d = nav.next_decision(Some(&spy), vec![obs(2)], Some(laser));
+            assert_eq!(d.decision().unwrap().action, Action::Right);
+            let rec = nav.finish_episode(Some(&mut spy), true);
+            assert_eq!(rec.labels, want, "{sup:?}");
+            assert_eq!(spy.trained, vec![(want, 1)]);
+        }
+        // The laser said R was blocked but it completed: y = 1 for R.
+        let mut nav = Navigator::new(cfg(|c| c.supervision = Supervision::Laser), 1);
+        let mut spy = Spy {
+            trained: vec![],
+            p: [0.1, 0.2, 0.8],
+        };
+        nav.first_decision(vec![obs(1)]);
+        nav.finish_episode(Some(&mut spy), false);
+        nav.next_decision(Some(&spy), vec![obs(2)], Some(laser));
+        let rec = nav.finish_episode(Some(&mut spy), false);
+        assert_eq!(rec.labels.get(Action::Right), Some(true));
+    }
+
+    #[test]
+    fn escape_when_no_head_passes_mu1_but_not_twice() {
+        let mut nav = Navigator::new(cfg(|c| c.escape = true), 1);
+        let spy = Spy {
+            trained: vec![],
+            p: [0.1, 0.45, 0.3],
+        };
+        nav.first_decision(vec![obs(1)]);
+        nav.finish_episode::<Spy>(None, false);
+        assert_eq!(
+            nav.next_decision(Some(&spy), vec![obs(2)], None),
+            Choice::Escape(std::f64::consts::PI)
+        );
+        assert!(nav.pending().is_none());
+        assert_eq!((nav.escapes(), nav.episode()), (1, 1), "not an episode");
+        // Right after an escape: eq. 5's random move.
+        let c = nav.next_decision(Some(&spy), vec![obs(3)], None);
+        assert_eq!(c.decision().unwrap().rule, SelectionRule::RandomAll);
+        nav.finish_episode::<Spy>(None, false);
+        assert!(matches!(
+            nav.next_decision(Some(&spy), vec![obs(4)], None),
+            Choice::Escape(_)
+        ));
+        // A candidate: no escape. Without a learner (reference policies): never.
+        let ok = Spy {
+            trained: vec![],
+            p: [0.1, 0.5, 0.3],
+        };
+        let c = nav.next_decision(Some(&ok), vec![obs(5)], None);
+        assert_eq!(c.decision().unwrap().action, Action::Straight);
+        nav.finish_episode::<Spy>(None, false);
+        assert!(nav
+            .next_decision::<Spy>(None, vec![obs(6)], None)
+            .decision()
+            .is_some());
+        nav.finish_episode::<Spy>(None, false);
+        // Escape off (the paper): a random move.
+        let mut paper = Navigator::new(cfg(|_| {}), 1);
+        paper.first_decision(vec![obs(1)]);
+        paper.finish_episode::<Spy>(None, false);
+        let c = paper.next_decision(Some(&spy), vec![obs(2)], None);
+        assert_eq!(c.decision().unwrap().rule, SelectionRule::RandomAll);
+    }
+
+    #[test]
+    fn greedy_mode_takes_the_most_confident_move() {
+        let mut nav = Navigator::new(cfg(|c| c.selection_mode = SelectionMode::Greedy), 1);
+        let d = nav.decide_from([0.6, 0.9, 0.7], vec![]);
+        assert_eq!(
+            (d.action, d.rule),
+            (Action::Straight, SelectionRule::MostConfident)
+        );
     }
 
     #[test]

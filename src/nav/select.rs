@@ -64,6 +64,42 @@ pub enum SelectionRule {
     LeastConfident,
     /// The first move of a run (Algorithm 1: S).
     First,
+    /// [`SelectionMode::Greedy`]: the candidate with the largest p_k.
+    MostConfident,
+}
+
+/// How the next move is chosen among the candidates above mu1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SelectionMode {
+    /// Eq. 5 as the authors implemented it: the least confident candidate (exploration
+    /// among moves that are probably safe), random among them when all are above mu2.
+    #[default]
+    Eq5,
+    /// The most confident candidate: exploitation. With heads that rank free moves well
+    /// this bumps less; with heads at chance it circles as readily as eq. 5.
+    Greedy,
+}
+
+impl SelectionMode {
+    /// The name on the command line and in results.json: `eq5` or `greedy`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SelectionMode::Eq5 => "eq5",
+            SelectionMode::Greedy => "greedy",
+        }
+    }
+}
+
+impl std::str::FromStr for SelectionMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "eq5" => Ok(SelectionMode::Eq5),
+            "greedy" => Ok(SelectionMode::Greedy),
+            _ => Err(format!("unknown selection {s:?} (expected eq5 or greedy)")),
+        }
+    }
 }
 
 impl SelectionConfig {
@@ -107,11 +143,45 @@ impl ActionSelector {
         p: [f32; NUM_ACTIONS],
         rng: &mut R,
     ) -> (Action, SelectionRule) {
+        self.select_with(SelectionMode::Eq5, p, rng)
+    }
+
+    /// Whether any move is a candidate (p_k above mu1). Without one, eq. 5 draws a move
+    /// at random and the navigation loop may escape instead ([`crate::nav::NavConfig`]).
+    pub fn has_candidate(&self, p: [f32; NUM_ACTIONS]) -> bool {
+        p.iter().any(|&x| x > self.cfg.mu1)
+    }
+
+    /// The next move by `mode`: eq. 5, or the most confident candidate. Both draw
+    /// uniformly when no move is above mu1.
+    ///
+    /// ```
+    /// use radae_nav::nav::select::{SelectionConfig, SelectionMode, SelectionRule};
+    /// use radae_nav::Action;
+    /// use rand::SeedableRng;
+    /// let sel = SelectionConfig::default().validate().unwrap();
+    /// let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    /// let (a, rule) = sel.select_with(SelectionMode::Greedy, [0.9, 0.6, 0.1], &mut rng);
+    /// assert_eq!((a, rule), (Action::Left, SelectionRule::MostConfident));
+    /// ```
+    pub fn select_with<R: Rng + ?Sized>(
+        &self,
+        mode: SelectionMode,
+        p: [f32; NUM_ACTIONS],
+        rng: &mut R,
+    ) -> (Action, SelectionRule) {
         // NaN compares false, so a NaN head is never a candidate.
         let cand: Vec<Action> = Action::ALL
             .into_iter()
             .filter(|a| p[a.index()] > self.cfg.mu1)
             .collect();
+        if mode == SelectionMode::Greedy && cand.len() > 1 {
+            let best = cand
+                .into_iter()
+                .max_by(|a, b| p[a.index()].total_cmp(&p[b.index()]))
+                .expect("at least two candidates");
+            return (best, SelectionRule::MostConfident);
+        }
         match cand.len() {
             0 => (
                 Action::ALL[rng.random_range(0..NUM_ACTIONS)],
@@ -168,6 +238,35 @@ mod tests {
             s.select([f32::NAN, 0.2, 0.3], &mut rng).1,
             SelectionRule::RandomAll
         );
+    }
+
+    #[test]
+    fn greedy_takes_the_most_confident_candidate() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let s = sel();
+        let g = SelectionMode::Greedy;
+        assert_eq!(
+            s.select_with(g, [0.7, 0.9, 0.5], &mut rng),
+            (Action::Straight, SelectionRule::MostConfident)
+        );
+        // All above mu2: still the largest, not a draw.
+        assert_eq!(
+            s.select_with(g, [0.99, 0.2, 0.97], &mut rng),
+            (Action::Left, SelectionRule::MostConfident)
+        );
+        // One candidate and none: the same branches as eq. 5.
+        assert_eq!(
+            s.select_with(g, [0.1, 0.46, 0.2], &mut rng),
+            (Action::Straight, SelectionRule::Single)
+        );
+        assert_eq!(
+            s.select_with(g, [0.1, 0.2, f32::NAN], &mut rng).1,
+            SelectionRule::RandomAll
+        );
+        assert!(!s.has_candidate([0.45, 0.1, f32::NAN]));
+        assert!(s.has_candidate([0.45, 0.46, 0.1]));
+        assert_eq!("greedy".parse::<SelectionMode>(), Ok(g));
+        assert!("best".parse::<SelectionMode>().is_err());
     }
 
     #[test]

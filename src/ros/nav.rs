@@ -21,12 +21,15 @@
 use super::convert::header;
 use super::msg::builtin_interfaces::Time;
 use super::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
-use super::msg::radae_nav::{BumpEvent, EpisodeResult, MoveCommand, MoveStatus, NavAction};
+use super::msg::radae_nav::{
+    BumpEvent, EpisodeResult, MoveCommand, MoveLabels, MoveStatus, NavAction,
+};
+use crate::learn::Labels;
 use crate::nav::episode::{EpisodeLoop, Phase};
 use crate::nav::metrics::WindowMetrics;
 use crate::nav::select::SelectionRule;
 use crate::nav::{Decision, EpisodeRecord};
-use crate::safety::SafetyEvent;
+use crate::safety::{CorridorLabels, SafetyEvent};
 use crate::sim::GroundTruth;
 
 /// The frame the package's own messages are stamped in.
@@ -40,6 +43,7 @@ pub fn rule_code(r: SelectionRule) -> u8 {
         SelectionRule::RandomConfident => NavAction::RULE_RANDOM_CONFIDENT,
         SelectionRule::LeastConfident => NavAction::RULE_LEAST_CONFIDENT,
         SelectionRule::First => NavAction::RULE_FIRST,
+        SelectionRule::MostConfident => NavAction::RULE_MOST_CONFIDENT,
     }
 }
 
@@ -52,6 +56,21 @@ pub fn nav_action(stamp: Time, episode: u32, d: &Decision) -> NavAction {
         rule: rule_code(d.rule),
         probabilities: d.probs,
     }
+}
+
+/// The MoveLabels safety_node publishes for the laser's verdict `c` (stamped with its
+/// scan's stamp).
+pub fn move_labels(c: &CorridorLabels) -> MoveLabels {
+    MoveLabels {
+        header: header(Time::from_secs(c.stamp), BASE_FRAME),
+        free: c.free,
+        clearance: c.clearance.map(|d| d as f32),
+    }
+}
+
+/// A MoveLabels message as the learner's labels (every move labelled).
+pub fn labels_of(m: &MoveLabels) -> Labels {
+    Labels(m.free.map(Some))
 }
 
 /// What safety_node publishes for one safety event.
@@ -387,6 +406,7 @@ mod tests {
             probs: [0.6, 0.2, 0.1],
             rule: SelectionRule::LeastConfident,
             bumped: true,
+            labels: Labels::one(Action::Left, false),
             report: None,
         };
         let w = WindowMetrics {

@@ -444,8 +444,10 @@ pub struct BumpDetector {
     cfg: ValidatedConfig,
     blocked: [bool; 4],
     last: Option<ScanReading>,
-    /// Reused per scan to avoid an allocation at 40 Hz.
+    /// Reused per scan to avoid an allocation at 40 Hz; the last accepted scan's beams
+    /// while `beams_ok`.
     beams: Vec<BaseBeam>,
+    beams_ok: bool,
     table: BeamTable,
 }
 
@@ -457,6 +459,7 @@ impl BumpDetector {
             blocked: [false; 4],
             last: None,
             beams: Vec::new(),
+            beams_ok: false,
             table: BeamTable::default(),
         }
     }
@@ -473,6 +476,8 @@ impl BumpDetector {
     pub fn process(&mut self, scan: &LaserScan) -> Result<ScanReading, ScanError> {
         validate_scan(scan)?;
         let valid_beams = beams_with_table(&self.cfg, scan, &mut self.table, &mut self.beams);
+        // A scan without a valid beam overwrote the buffer: no verdict until the next one.
+        self.beams_ok = valid_beams > 0;
         if valid_beams == 0 {
             return Err(ScanError::NoValidBeams);
         }
@@ -508,6 +513,15 @@ impl BumpDetector {
     /// The last accepted scan's reading.
     pub fn last_reading(&self) -> Option<&ScanReading> {
         self.last.as_ref()
+    }
+
+    /// The laser's verdict on L, S and R from the last accepted scan
+    /// ([`super::corridor`]): dense labels for the learner. `None` before a scan, or after
+    /// a scan without a valid beam.
+    pub fn corridor(&self) -> Option<super::corridor::CorridorLabels> {
+        let stamp = self.last.as_ref()?.stamp;
+        self.beams_ok
+            .then(|| super::corridor::corridor_labels(&self.cfg, &self.beams, stamp))
     }
 
     /// The configuration in use.

@@ -12,6 +12,7 @@
 //!
 //! - [`config`]: parameters, validated once into [`ValidatedConfig`].
 //! - [`detector`]: per-scan footprint-aware bump detection (REP 117 aware).
+//! - [`corridor`]: the same test asked ahead of time for L, S and R: dense labels.
 //! - [`control`]: braking-curve profile and acceleration limiter.
 //! - [`executor`]: the L / S / R moves and the reverse to the last safe pose.
 //! - [`watchdog`]: zero velocity when scans or odometry go stale.
@@ -21,6 +22,7 @@
 
 pub mod config;
 pub mod control;
+pub mod corridor;
 pub mod detector;
 pub mod diagnostics;
 pub mod executor;
@@ -29,6 +31,7 @@ pub mod mux;
 pub mod watchdog;
 
 pub use config::{ConfigError, SafetyConfig, Sector, ValidatedConfig};
+pub use corridor::CorridorLabels;
 pub use detector::{BumpDetector, BumpEvent, Motion, Proximity, ScanError, ScanReading};
 pub use diagnostics::Diagnostics;
 pub use executor::{MoveExecutor, MoveStatus, ReverseExecutor, ReverseFailure, ReverseStatus};

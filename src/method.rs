@@ -1,0 +1,198 @@
+//! Named presets of the whole method: the navigation loop's settings and the learners'
+//! training settings together, so the experiment and the nodes run the same thing by name
+//! (`--method`, node parameter `method`). Single settings override a preset ([`Tuning`],
+//! the loop's own flags).
+//!
+//! | | `paper` | `dense` |
+//! |---|---|---|
+//! | labels (Algorithm 1) | the move taken, by its bump | also L, S, R by the laser's corridor test ([`crate::safety::corridor`]) |
+//! | no head above mu1 | eq. 5's random move | an escape: half a turn in place |
+//! | selection | eq. 5 (least confident candidate) | the most confident candidate |
+//! | training | the paper's rates and lambda | the settings of [`Method::tuning`] (README, "Training settings") |
+
+use crate::learn::config::{LearnerParams, ModelKind};
+use crate::nav::select::SelectionMode;
+use crate::nav::{NavConfig, Supervision};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// A named preset.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// The paper's method as we read it (ALGORITHM.md): the reference row of every table.
+    #[default]
+    Paper,
+    /// Dense laser self-supervision, escape from traps, greedy selection, and training
+    /// settings that let the features learn.
+    Dense,
+}
+
+impl Method {
+    /// The name on the command line, in results.json and in node parameters.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Paper => "paper",
+            Method::Dense => "dense",
+        }
+    }
+
+    /// The navigation loop of this method (eq. 5's thresholds, batch size and trap rule
+    /// are the paper's in both).
+    pub fn nav(self) -> NavConfig {
+        match self {
+            Method::Paper => NavConfig::default(),
+            Method::Dense => NavConfig {
+                supervision: Supervision::Laser,
+                escape: true,
+                selection_mode: SelectionMode::Greedy,
+                ..NavConfig::default()
+            },
+        }
+    }
+
+    /// The training settings this method applies on top of `kind`'s paper settings.
+    pub fn tuning(self, kind: ModelKind) -> Tuning {
+        match self {
+            Method::Paper => Tuning::default(),
+            Method::Dense => {
+                let learning_rate = match kind {
+                    ModelKind::Radae => Some(DENSE_RATE_RADAE),
+                    ModelKind::Sdae => Some(DENSE_RATE_SDAE),
+                    ModelKind::Lr => Some(DENSE_RATE_LR),
+                };
+                Tuning {
+                    learning_rate,
+                    lambda: Some(DENSE_LAMBDA),
+                    denoise_steps: Some(DENSE_DENOISE_STEPS),
+                    v2: Some(DENSE_V2),
+                }
+            }
+        }
+    }
+
+    /// `kind`'s hyperparameters with `layers` hidden layers under this method, then
+    /// `overrides` on top (the command line's single settings).
+    pub fn learner_params(
+        self,
+        kind: ModelKind,
+        layers: usize,
+        overrides: &Tuning,
+    ) -> LearnerParams {
+        let mut p = match kind {
+            ModelKind::Radae => LearnerParams::radae(layers),
+            ModelKind::Sdae => LearnerParams::sdae(layers),
+            ModelKind::Lr => LearnerParams::lr(),
+        };
+        self.tuning(kind).apply(&mut p);
+        overrides.apply(&mut p);
+        p
+    }
+}
+
+/// `dense`'s RA-DAE learning rate (grid search: README, "Training settings").
+pub const DENSE_RATE_RADAE: f32 = 0.05;
+/// `dense`'s SDAE learning rate.
+pub const DENSE_RATE_SDAE: f32 = 0.05;
+/// `dense`'s LR learning rate.
+pub const DENSE_RATE_LR: f32 = 0.001;
+/// `dense`'s lambda: L_gen is a sum over the d = 7424 pixels, so lambda = 1/d puts the
+/// reconstruction term on a per-pixel scale, comparable with L_disc.
+pub const DENSE_LAMBDA: f32 = 1.0 / crate::preprocess::INPUT_DIM as f32;
+/// `dense`'s layer-wise denoising steps per new batch.
+pub const DENSE_DENOISE_STEPS: usize = 1;
+/// `dense`'s V2 (eq. 4): growth past twice the initial size is penalised, so Increment
+/// pays for size instead of running every layer to its cap.
+pub const DENSE_V2: f64 = 2.0;
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim() {
+            "paper" => Ok(Method::Paper),
+            "dense" => Ok(Method::Dense),
+            other => Err(format!(
+                "unknown method {other:?} (expected paper or dense)"
+            )),
+        }
+    }
+}
+
+/// Training settings that override a model's paper settings where given.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Tuning {
+    /// SGD learning rate.
+    pub learning_rate: Option<f32>,
+    /// Weight of L_gen in the combined objective.
+    pub lambda: Option<f32>,
+    /// Layer-wise denoising steps per new batch ([`LearnerParams::denoise_steps`]).
+    pub denoise_steps: Option<usize>,
+    /// V2 of eq. 4's size penalty (RA-DAE's controller).
+    pub v2: Option<f64>,
+}
+
+impl Tuning {
+    /// Sets the given fields of `p`. LR has no hidden layers, so lambda, denoising and V2
+    /// do not apply to it.
+    pub fn apply(&self, p: &mut LearnerParams) {
+        if let Some(v) = self.learning_rate {
+            p.learning_rate = v;
+        }
+        if p.kind == ModelKind::Lr {
+            return;
+        }
+        if let Some(v) = self.lambda {
+            p.lambda = v;
+        }
+        if let Some(v) = self.denoise_steps {
+            p.denoise_steps = v;
+        }
+        if let Some(v) = self.v2 {
+            p.controller.v2 = v;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_and_overrides() {
+        let paper = Method::Paper.learner_params(ModelKind::Radae, 3, &Tuning::default());
+        assert_eq!(paper, LearnerParams::radae(3));
+        assert_eq!(Method::Paper.nav(), NavConfig::default());
+        let dense = Method::Dense.learner_params(ModelKind::Radae, 3, &Tuning::default());
+        assert_eq!(dense.learning_rate, DENSE_RATE_RADAE);
+        assert_eq!(dense.lambda, DENSE_LAMBDA);
+        assert_eq!(dense.denoise_steps, DENSE_DENOISE_STEPS);
+        assert_eq!(dense.controller.v2, DENSE_V2);
+        let nav = Method::Dense.nav();
+        assert_eq!(
+            (nav.supervision, nav.escape, nav.selection_mode),
+            (Supervision::Laser, true, SelectionMode::Greedy)
+        );
+        // A single setting overrides the preset; LR ignores the autoencoder's settings.
+        let o = Tuning {
+            learning_rate: Some(0.02),
+            lambda: Some(0.0),
+            ..Tuning::default()
+        };
+        let p = Method::Dense.learner_params(ModelKind::Radae, 1, &o);
+        assert_eq!((p.learning_rate, p.lambda, p.hidden.len()), (0.02, 0.0, 1));
+        let lr = Method::Dense.learner_params(ModelKind::Lr, 3, &o);
+        assert_eq!(
+            (lr.learning_rate, lr.lambda),
+            (0.02, LearnerParams::lr().lambda)
+        );
+        assert_eq!("dense".parse(), Ok(Method::Dense));
+        assert!("best".parse::<Method>().is_err());
+    }
+}
