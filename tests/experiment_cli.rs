@@ -185,6 +185,10 @@ fn bad_maps_and_flags_name_the_problem() {
         (vec!["--seeds", "1,x"], "seeds"),
         (vec!["--start", "9"], "start"),
         (vec!["--mu1", "0.9", "--mu2", "0.5"], "navigation settings"),
+        (vec!["--method", "best"], "unknown method \"best\""),
+        (vec!["--selection", "max"], "unknown selection \"max\""),
+        (vec!["--supervision", "gps"], "unknown supervision \"gps\""),
+        (vec!["--learning-rate=-1"], "learning_rate"),
         (vec!["--no-such-flag"], "--no-such-flag"),
     ];
     for (args, needle) in cases {
@@ -237,7 +241,11 @@ fn loop_settings_reach_the_runs_and_results_json() {
     };
     let (default, o) = run("default", &[]);
     assert_eq!(default["nav"]["trap_bumps"], 3);
-    assert!(!String::from_utf8_lossy(&o.stdout).contains("not the default loop"));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("method paper: supervision bump, escape off, selection eq5"),
+        "{text}"
+    );
     assert!(
         recoveries(&default) > 0,
         "random moves get trapped in 200 episodes"
@@ -250,5 +258,87 @@ fn loop_settings_reach_the_runs_and_results_json() {
         0,
         "no recovery turns with --trap-bumps 0"
     );
-    assert!(String::from_utf8_lossy(&o.stdout).contains("not the default loop: mu1 0.5"));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("method paper with overrides"), "{text}");
+    assert!(text.contains("mu1 0.5"), "{text}");
+}
+
+/// The dense preset's settings reach results.json, single flags override them, and a run
+/// repeats itself with each preset.
+#[test]
+fn presets_reach_results_json_and_repeat() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec![
+            "experiment",
+            "--models",
+            "radae,lr",
+            "--episodes",
+            "40",
+            "--seeds",
+            "3",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = radae_nav(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        read_json(&out.join("results.json"))
+    };
+    let dense = run("dense", &["--method", "dense"]);
+    assert_eq!(dense["method"], "dense");
+    let nav = &dense["nav"];
+    assert_eq!(
+        (&nav["supervision"], &nav["escape"], &nav["selection_mode"]),
+        (
+            &Value::from("laser"),
+            &Value::from(true),
+            &Value::from("greedy")
+        )
+    );
+    let learners = dense["learners"].as_array().unwrap();
+    let radae = &learners[0];
+    assert_eq!(radae[0], "radae");
+    assert!((radae[1]["learning_rate"].as_f64().unwrap() - 0.05).abs() < 1e-6);
+    assert!((radae[1]["lambda"].as_f64().unwrap() - 1.0 / 7424.0).abs() < 1e-9);
+    assert_eq!(radae[1]["denoise_steps"], 1);
+    assert_eq!(radae[1]["controller"]["v2"], 2.0);
+    assert!((learners[1][1]["learning_rate"].as_f64().unwrap() - 0.001).abs() < 1e-9);
+    let checked: u64 = dense["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["laser_checked"].as_u64().unwrap())
+        .sum();
+    assert!(checked > 40, "the laser judged the moves of both learners");
+    assert_eq!(
+        without_timings(dense),
+        without_timings(run("dense_again", &["--method", "dense", "--jobs", "1"])),
+        "a dense run repeats itself"
+    );
+    let paper = run("paper", &[]);
+    assert_eq!(paper["method"], "paper");
+    assert_eq!(paper["nav"]["supervision"], "bump");
+    assert!((paper["learners"][0][1]["learning_rate"].as_f64().unwrap() - 0.01).abs() < 1e-6);
+    assert_eq!(
+        without_timings(paper),
+        without_timings(run("paper_again", &["--jobs", "1"])),
+        "a paper run repeats itself"
+    );
+    let o = run(
+        "override",
+        &[
+            "--method",
+            "dense",
+            "--selection",
+            "eq5",
+            "--learning-rate",
+            "0.02",
+        ],
+    );
+    assert_eq!(o["nav"]["selection_mode"], "eq5");
+    assert_eq!(o["nav"]["supervision"], "laser");
+    assert!((o["learners"][0][1]["learning_rate"].as_f64().unwrap() - 0.02).abs() < 1e-6);
 }

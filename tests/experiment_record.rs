@@ -298,3 +298,57 @@ fn the_command_records_the_first_episodes_of_the_run_named() {
         assert!(err.contains(says), "--record {flag}: {err}");
     }
 }
+
+/// The dense method: every decision's laser labels are in the bag (radae_nav/MoveLabels,
+/// one per decision), escapes are recovery commands, and a replay with the method's
+/// learner and loop reads the labels back and repeats the run bit for bit. Without the
+/// labels (the paper's loop) the same bag replays to other probabilities: the labels
+/// are what the learner learnt from.
+#[test]
+fn a_dense_run_replays_from_its_recorded_labels() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    let method = radae_nav::method::Method::Dense;
+    let cfg = ExperimentConfig {
+        models: vec![ModelKind::Radae],
+        episodes: EPISODES,
+        seeds: vec![3],
+        jobs: 1,
+        record: Some("radae".parse().unwrap()),
+        method,
+        nav: method.nav(),
+        ..Default::default()
+    };
+    let res = radae_nav::experiment::run(&cfg, &out, false).unwrap();
+    let run = &res.runs[0];
+    assert_eq!(res.method, method);
+    assert!(
+        run.laser_checked > EPISODES / 2,
+        "the laser judged the moves"
+    );
+    let bag = out.join("bag_radae_seed3");
+    let opts = ReplayOptions {
+        model: ModelKind::Radae,
+        layers: 3,
+        seed: 3,
+        method,
+        ..Default::default()
+    };
+    let rep = replay(&bag, &opts).unwrap();
+    assert_eq!(rep.counts.2, 0, "nothing undecodable");
+    let labelled = rep.episodes.iter().filter(|e| e.labels.is_some()).count();
+    assert_eq!(labelled, EPISODES, "one MoveLabels per decision");
+    assert_same_run(run, &rep.results.runs[0], "replay of a dense run");
+    let paper = ReplayOptions {
+        method: radae_nav::method::Method::Paper,
+        ..opts
+    };
+    let other = replay(&bag, &paper).unwrap();
+    assert!(
+        run.rows
+            .iter()
+            .zip(&other.results.runs[0].rows)
+            .any(|(a, b)| a.probs != b.probs),
+        "the paper's learner on the same frames learns something else"
+    );
+}

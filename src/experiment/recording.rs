@@ -11,6 +11,7 @@
 //! | `/scan` | sensor_msgs/LaserScan, 1081 beams | 10 Hz |
 //! | `/odom` | nav_msgs/Odometry | 10 Hz |
 //! | `/tf`, `/tf_static` | tf2_msgs/TFMessage: odom -> base_link; base_link -> laser, camera | 10 Hz, once |
+//! | `/radae/move_labels` | radae_nav/MoveLabels (the laser's verdict on L, S, R the decision was labelled with) | per decision |
 //! | `/radae/action` | radae_nav/NavAction (the move and eq. 5's p_k) | per move |
 //! | `/radae/move_command` | radae_nav/MoveCommand (moves and recovery turns) | per move |
 //! | `/radae/move_status` | radae_nav/MoveStatus | per event |
@@ -34,7 +35,9 @@ use crate::geometry::Pose2D;
 use crate::nav::metrics::WindowMetrics;
 use crate::nav::{Decision, EpisodeRecord};
 use crate::ros::msg::builtin_interfaces::Time;
-use crate::ros::msg::radae_nav::{BumpEvent, EpisodeResult, MoveCommand, MoveStatus, NavAction};
+use crate::ros::msg::radae_nav::{
+    BumpEvent, EpisodeResult, MoveCommand, MoveLabels, MoveStatus, NavAction,
+};
 use crate::ros::msg::{diagnostic_msgs, nav_msgs, sensor_msgs, tf2_msgs, to_cdr};
 use crate::ros::nav::{
     episode_result, event_messages, ground_truth_diagnostics, nav_action, BASE_FRAME,
@@ -59,6 +62,7 @@ struct Channels {
     odom: u16,
     tf: u16,
     tf_static: u16,
+    labels: u16,
     action: u16,
     command: u16,
     status: u16,
@@ -114,6 +118,7 @@ impl RunRecorder {
                 "/tf_static",
                 "transient_local",
             ))?,
+            labels: bag.add_topic(topic::<MoveLabels>("/radae/move_labels", "volatile"))?,
             action: bag.add_topic(topic::<NavAction>("/radae/action", "volatile"))?,
             command: bag.add_topic(topic::<MoveCommand>("/radae/move_command", "volatile"))?,
             status: bag.add_topic(topic::<MoveStatus>("/radae/move_status", "volatile"))?,
@@ -205,9 +210,19 @@ impl RunRecorder {
         Ok(())
     }
 
-    /// Decision `d` of `episode`, made at sim time `t_ns`: its NavAction and MoveCommand.
-    pub fn decision(&mut self, t_ns: u64, episode: u32, d: &Decision) -> Result<(), BagError> {
+    /// Decision `d` of `episode`, made at sim time `t_ns` with the laser's verdict
+    /// `labels` at hand: its MoveLabels, NavAction and MoveCommand.
+    pub fn decision(
+        &mut self,
+        t_ns: u64,
+        episode: u32,
+        d: &Decision,
+        labels: Option<&crate::safety::CorridorLabels>,
+    ) -> Result<(), BagError> {
         let ns = t_ns + DECISION_NS;
+        if let Some(c) = labels {
+            self.put(self.ch.labels, ns, &crate::ros::nav::move_labels(c))?;
+        }
         let stamp = Time::from_nanos(ns as i64);
         let a = nav_action(stamp, episode, d);
         self.current = (episode, a.r#move);

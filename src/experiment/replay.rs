@@ -17,13 +17,13 @@ use super::config::ModelKind;
 use super::results::{summarize, EpisodeRow, Results, RunResult};
 use crate::action::{Action, NUM_ACTIONS};
 use crate::bag::reader::{messages, BagMessage};
-use crate::learn::{Adaptation, Learner};
+use crate::learn::{Adaptation, Labels, Learner};
 use crate::nav::episode::{EpisodeLoop, Next, STILL_FRAMES};
 use crate::nav::metrics::{bump_weight, windows, WINDOW};
 use crate::nav::{NavConfig, Navigator};
 use crate::preprocess::{preprocess, Observation, PixelFormat};
 use crate::ros::convert;
-use crate::ros::msg::radae_nav::{BumpEvent, MoveCommand, MoveStatus, NavAction};
+use crate::ros::msg::radae_nav::{BumpEvent, MoveCommand, MoveLabels, MoveStatus, NavAction};
 use crate::ros::msg::sensor_msgs::Image;
 use crate::ros::nav::{AwaitedMove, StatusOutcome};
 use std::collections::VecDeque;
@@ -76,6 +76,9 @@ pub struct RecordedEpisode {
     pub bumped: bool,
     /// The images the decision was made from.
     pub images: Vec<Observation>,
+    /// The laser's labels (radae_nav/MoveLabels) latest at the decision, if the bag has
+    /// them: the dense labels of a `supervision = laser` run.
+    pub labels: Option<Labels>,
 }
 
 /// What a replay found and computed.
@@ -139,6 +142,8 @@ struct Episodes {
     /// starts mid-run, a move right after a recovery turn).
     recent: VecDeque<Observation>,
     last_frame_ns: Option<u64>,
+    /// The latest MoveLabels since the last move began (as radae_node keeps them).
+    labels: Option<Labels>,
     done: Vec<RecordedEpisode>,
     images_used: u64,
     bad: u64,
@@ -163,6 +168,7 @@ impl Episodes {
             pending: None,
             recent: VecDeque::with_capacity(STILL_FRAMES + 1),
             last_frame_ns: None,
+            labels: None,
             done: Vec::new(),
             images_used: 0,
             bad: 0,
@@ -186,6 +192,7 @@ impl Episodes {
             // A recovery turn is not an episode; the frames after it are still frames.
             self.ep.recovery_started();
             self.awaited = Some(AwaitedMove::new(episode, mv));
+            self.labels = None;
             return;
         }
         let Some(action) = Action::from_index(mv as usize) else {
@@ -206,6 +213,7 @@ impl Episodes {
             recorded_probs: probs,
             bumped: false,
             images,
+            labels: self.labels.take(),
         });
     }
 
@@ -281,6 +289,11 @@ impl Episodes {
         } else if m.is::<MoveStatus>() {
             match m.decode::<MoveStatus>() {
                 Ok(s) => self.status(&s),
+                Err(_) => bad(self),
+            }
+        } else if m.is::<MoveLabels>() {
+            match m.decode::<MoveLabels>() {
+                Ok(l) => self.labels = Some(crate::ros::nav::labels_of(&l)),
                 Err(_) => bad(self),
             }
         } else if m.is::<BumpEvent>() {
@@ -383,7 +396,7 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayReport, String>
     let (mut bumps, mut p_replay, mut p_recorded) = (vec![], vec![], vec![]);
     for e in &episodes {
         let t1 = Instant::now();
-        nav.next_decision(Some(learner.as_ref()), e.images.clone(), None);
+        nav.next_decision(Some(learner.as_ref()), e.images.clone(), e.labels);
         // The robot's move, whatever this learner would have chosen.
         nav.override_action(e.action);
         let predict_ms = t1.elapsed().as_secs_f64() * 1e3;

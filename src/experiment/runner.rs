@@ -154,7 +154,7 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
         }
         // Decide from the images at the current pose (eq. 5; S on the first episode), or
         // escape (a turn, not an episode) and decide again at the new heading.
-        let (free, t1) = loop {
+        let (free, t1, corridor) = loop {
             // Ground truth at the decision pose, for every policy: the oracle's choice, and
             // the `trapped` figure (bumps with no free move are no policy's fault). Not timed.
             let free: Vec<Action> = Action::ALL
@@ -162,12 +162,13 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
                 .filter(|&a| oracle_free(&drv, a))
                 .collect();
             // The laser's labels at the decision pose, as safety_node publishes them.
-            if let Some(c) = drv.safety.detector().corridor() {
+            let corridor = drv.safety.detector().corridor();
+            if let Some(c) = &corridor {
                 ep.on_labels(c.labels());
             }
             let t1 = Instant::now();
             let Choice::Escape(angle) = ep.decide(learner.as_deref(), images) else {
-                break (free, t1);
+                break (free, t1, corridor);
             };
             record(&mut bag, &mut res.warnings, |b| {
                 b.ticks(&drv.take_ticks())?;
@@ -189,14 +190,10 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
         let decision = ep.navigator().pending().expect("a decision is pending");
         let action = decision.action;
         // What the laser said of the move taken, to compare with the bump it meets.
-        let decision_laser = drv
-            .safety
-            .detector()
-            .corridor()
-            .map(|c| c.free[action.index()]);
+        let decision_laser = corridor.as_ref().map(|c| c.free[action.index()]);
         record(&mut bag, &mut res.warnings, |b| {
             b.ticks(&drv.take_ticks())?;
-            b.decision(drv.time_ns(), i as u32, decision)
+            b.decision(drv.time_ns(), i as u32, decision, corridor.as_ref())
         });
         ep.started();
         let out = drv.execute(action);

@@ -76,8 +76,10 @@ pub enum SelectionMode {
     /// among moves that are probably safe), random among them when all are above mu2.
     #[default]
     Eq5,
-    /// The most confident candidate: exploitation. With heads that rank free moves well
-    /// this bumps less; with heads at chance it circles as readily as eq. 5.
+    /// Eq. 5 with its last branch turned round: the most confident candidate instead of
+    /// the least (exploitation). Candidates all above mu2 are still drawn at random: taking
+    /// the largest of three near-certain heads would repeat the same turn in open space and
+    /// close a loop (measured: 3 of 5 indoor seeds circled in 8 cells).
     Greedy,
 }
 
@@ -175,7 +177,8 @@ impl ActionSelector {
             .into_iter()
             .filter(|a| p[a.index()] > self.cfg.mu1)
             .collect();
-        if mode == SelectionMode::Greedy && cand.len() > 1 {
+        let all_sure = cand.iter().all(|a| p[a.index()] > self.cfg.mu2);
+        if mode == SelectionMode::Greedy && cand.len() > 1 && !all_sure {
             let best = cand
                 .into_iter()
                 .max_by(|a, b| p[a.index()].total_cmp(&p[b.index()]))
@@ -188,7 +191,7 @@ impl ActionSelector {
                 SelectionRule::RandomAll,
             ),
             1 => (cand[0], SelectionRule::Single),
-            _ if cand.iter().all(|a| p[a.index()] > self.cfg.mu2) => (
+            _ if all_sure => (
                 cand[rng.random_range(0..cand.len())],
                 SelectionRule::RandomConfident,
             ),
@@ -249,9 +252,13 @@ mod tests {
             s.select_with(g, [0.7, 0.9, 0.5], &mut rng),
             (Action::Straight, SelectionRule::MostConfident)
         );
-        // All above mu2: still the largest, not a draw.
+        // All above mu2: a draw among them, as eq. 5.
         assert_eq!(
-            s.select_with(g, [0.99, 0.2, 0.97], &mut rng),
+            s.select_with(g, [0.99, 0.2, 0.97], &mut rng).1,
+            SelectionRule::RandomConfident
+        );
+        assert_eq!(
+            s.select_with(g, [0.99, 0.2, 0.9], &mut rng),
             (Action::Left, SelectionRule::MostConfident)
         );
         // One candidate and none: the same branches as eq. 5.
