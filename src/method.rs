@@ -100,8 +100,9 @@ pub const DENSE_RATE_LR: f32 = 0.001;
 /// `dense`'s lambda: L_gen is a sum over the d = 7424 pixels, so lambda = 1/d puts the
 /// reconstruction term on a per-pixel scale, comparable with L_disc.
 pub const DENSE_LAMBDA: f32 = 1.0 / crate::preprocess::INPUT_DIM as f32;
-/// `dense`'s layer-wise denoising steps per new batch.
-pub const DENSE_DENOISE_STEPS: usize = 1;
+/// `dense`'s layer-wise denoising steps per new batch: 0, since one step per layer cost
+/// AUC (0.71 to 0.67) and L_NW (16.9 to 20.9 %) at 500 episodes (README, "Training settings").
+pub const DENSE_DENOISE_STEPS: usize = 0;
 /// `dense`'s V2 (eq. 4): growth past twice the initial size is penalised, so Increment
 /// pays for size instead of running every layer to its cap.
 pub const DENSE_V2: f64 = 2.0;

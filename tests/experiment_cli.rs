@@ -303,7 +303,7 @@ fn presets_reach_results_json_and_repeat() {
     assert_eq!(radae[0], "radae");
     assert!((radae[1]["learning_rate"].as_f64().unwrap() - 0.05).abs() < 1e-6);
     assert!((radae[1]["lambda"].as_f64().unwrap() - 1.0 / 7424.0).abs() < 1e-9);
-    assert_eq!(radae[1]["denoise_steps"], 1);
+    assert_eq!(radae[1]["denoise_steps"], 0);
     assert_eq!(radae[1]["controller"]["v2"], 2.0);
     assert!((learners[1][1]["learning_rate"].as_f64().unwrap() - 0.001).abs() < 1e-9);
     let checked: u64 = dense["runs"]
