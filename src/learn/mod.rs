@@ -107,4 +107,11 @@ pub trait Learner {
 
     /// The last adaptation performed, if any.
     fn last_adaptation(&self) -> Option<Adaptation>;
+
+    /// The network behind the heads, for drawing its filters ([`visualize`]); `None` for
+    /// a learner without one. The experiment holds its learners as `dyn Learner`, so this
+    /// is how it reaches the first RA-DAE's layers at the end of a run.
+    fn network(&self) -> Option<&network::Network> {
+        None
+    }
 }

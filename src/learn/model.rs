@@ -450,6 +450,10 @@ impl Learner for Model {
     fn last_adaptation(&self) -> Option<Adaptation> {
         self.last
     }
+
+    fn network(&self) -> Option<&Network> {
+        Some(&self.net)
+    }
 }
 
 #[cfg(test)]

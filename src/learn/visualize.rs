@@ -177,15 +177,22 @@ pub fn write_png(path: &Path, width: u32, height: u32, px: &[u8]) -> Result<(), 
     w.finish().map_err(png_err)
 }
 
-/// Writes `layer_1.png` ... `layer_J.png` into `dir`, one grid of filters per hidden layer
-/// (the paper's filter figure). Returns the paths.
+/// The file of hidden layer `l` (0-based) in `dir`: `filters_layer{l+1}.png`. The prefix
+/// keeps the grids apart from the experiment's other figures in the same directory.
+pub fn filter_path(dir: &Path, l: usize) -> PathBuf {
+    dir.join(format!("filters_layer{}.png", l + 1))
+}
+
+/// Writes `filters_layer1.png` ... `filters_layerJ.png` into `dir` (created if missing),
+/// one grid of filters per hidden layer (the paper's filter figure). Returns the paths;
+/// none for a network without hidden layers (logistic regression).
 ///
 /// ```
 /// use radae_nav::learn::{model::Model, visualize};
 /// let dir = tempfile::tempdir().unwrap();
 /// let opts = visualize::FilterOptions { per_layer: 2, iterations: 3, ..Default::default() };
 /// let paths = visualize::write_filters(Model::radae(1, 0).network(), dir.path(), &opts).unwrap();
-/// assert_eq!(paths.len(), 1);
+/// assert_eq!(paths, [dir.path().join("filters_layer1.png")]);
 /// ```
 pub fn write_filters(
     net: &Network,
@@ -193,10 +200,16 @@ pub fn write_filters(
     opts: &FilterOptions,
 ) -> Result<Vec<PathBuf>, VisualizeError> {
     let mut out = Vec::new();
+    if !net.layers().is_empty() {
+        std::fs::create_dir_all(dir).map_err(|source| VisualizeError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+    }
     for l in 0..net.layers().len() {
         let filters = layer_filters(net, l, opts);
         let (w, h, px) = grid(&filters, opts.columns);
-        let path = dir.join(format!("layer_{}.png", l + 1));
+        let path = filter_path(dir, l);
         write_png(&path, w, h, &px)?;
         out.push(path);
     }
