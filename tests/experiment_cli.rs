@@ -92,6 +92,24 @@ fn short_experiment_writes_everything_and_is_deterministic() {
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{png} is a PNG");
     }
 
+    // The first seed's RA-DAE filters, one grid per hidden layer (3), each a grey PNG of
+    // whole 130 x 60 tiles (128 x 58 + gap) of at most 6 x 3 (18 units per layer).
+    for l in 1..=3 {
+        let p = a.join(format!("filters_layer{l}.png"));
+        let (w, h) = png_size(&p);
+        assert!(
+            (w - 2) % 130 == 0 && (h - 2) % 60 == 0 && (1..=6).contains(&((w - 2) / 130)),
+            "{}: {w} x {h}",
+            p.display()
+        );
+        assert!(
+            (1..=3).contains(&((h - 2) / 60)),
+            "{}: {w} x {h}",
+            p.display()
+        );
+    }
+    assert!(!a.join("filters_layer4.png").exists());
+
     let res = read_json(&a.join("results.json"));
     assert_eq!(res["world"], "indoor");
     assert_eq!(res["episodes"], 60);
@@ -158,6 +176,14 @@ fn short_experiment_writes_everything_and_is_deterministic() {
         without_timings(res),
         without_timings(read_json(&b.join("results.json")))
     );
+    // The filters depend on the seed only, too.
+    for l in 1..=3 {
+        let f = format!("filters_layer{l}.png");
+        assert!(
+            std::fs::read(a.join(&f)).unwrap() == std::fs::read(b.join(&f)).unwrap(),
+            "{f} differs between --jobs 2 and 1"
+        );
+    }
 }
 
 #[test]
@@ -251,4 +277,49 @@ fn loop_settings_reach_the_runs_and_results_json() {
         "no recovery turns with --trap-bumps 0"
     );
     assert!(String::from_utf8_lossy(&o.stdout).contains("not the default loop: mu1 0.5"));
+}
+
+#[test]
+fn a_filter_figure_that_cannot_be_written_is_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    // A directory where the first grid should go: creating the file fails.
+    std::fs::create_dir_all(out.join("filters_layer1.png")).unwrap();
+    let o = out.to_str().unwrap();
+    let r = radae_nav(&[
+        "experiment",
+        "--models",
+        "radae,lr",
+        "--layers",
+        "1",
+        "--episodes",
+        "25",
+        "--seeds",
+        "3,4",
+        "--quiet",
+        "--out",
+        o,
+    ]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(r.status.success(), "{err}");
+    assert!(
+        err.contains("warning: radae seed 3: no filter figure")
+            && err.contains("filters_layer1.png"),
+        "{err}"
+    );
+    // Only the first seed's RA-DAE draws its filters.
+    assert_eq!(err.matches("no filter figure").count(), 1, "{err}");
+    assert!(out.join("results.json").is_file());
+}
+
+/// Width and height of a grey 8-bit PNG (panics if `p` is not one).
+fn png_size(p: &Path) -> (u32, u32) {
+    let file = std::fs::File::open(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    assert_eq!(reader.info().color_type, png::ColorType::Grayscale);
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let frame = reader.next_frame(&mut buf).unwrap();
+    (frame.width, frame.height)
 }

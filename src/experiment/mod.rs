@@ -4,7 +4,8 @@
 //! [`run`] is what `radae-nav experiment` does: load and check the world, run every model
 //! for every seed ([`runner::run_all`]), summarise ([`results::summarize`]) and write
 //! results.json, episodes.csv, collisions.png, growth.png, time.png and trajectories.png
-//! ([`output`]); with
+//! ([`output`]), and the first seed's RA-DAE filters, filters_layerN.png (written by its
+//! run, [`runner::RunSpec::filters`]); with
 //! `--record`, one run's rosbag2 MCAP bag ([`recording`]). [`replay`] runs a learner on a
 //! recorded run.
 

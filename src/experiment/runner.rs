@@ -48,6 +48,10 @@ pub struct RunSpec {
     pub probe_every: usize,
     /// Record this run as an MCAP bag ([`super::recording`]).
     pub record: Option<RecordTarget>,
+    /// Draw the learner's filters into this directory at the end of the run
+    /// (`filters_layerN.png`, [`crate::learn::visualize::write_filters`]); the experiment
+    /// sets it for the first seed's RA-DAE.
+    pub filters: Option<PathBuf>,
 }
 
 /// Where a run's bag goes and how many of its episodes it holds.
@@ -248,6 +252,13 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
     cells.dedup();
     res.cells_visited_last_half = cells.len();
     res.wall_s = wall.elapsed().as_secs_f64();
+    // After wall_s: the figure is output, not the run's cost. A failure loses the figure only.
+    if let (Some(dir), Some(net)) = (&spec.filters, learner.as_ref().and_then(|l| l.network())) {
+        let opts = crate::learn::visualize::FilterOptions::default();
+        if let Err(e) = crate::learn::visualize::write_filters(net, dir, &opts) {
+            res.warnings.push(format!("no filter figure: {e}"));
+        }
+    }
     Ok(res)
 }
 
@@ -299,6 +310,9 @@ pub fn specs(
                     }
                     _ => None,
                 },
+                filters: out
+                    .filter(|_| model == ModelKind::Radae && Some(&seed) == cfg.seeds.first())
+                    .map(Path::to_path_buf),
             });
         }
     }
