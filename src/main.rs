@@ -23,6 +23,42 @@ enum Command {
     Record(RecordArgs),
     /// Run the learner offline on a recorded run (ROS 1 .bag, or ROS 2 MCAP bag dir/file).
     Replay(ReplayArgs),
+    /// Draw a node checkpoint's filters: filters_layerN.png per hidden layer.
+    Filters(FiltersArgs),
+}
+
+#[derive(Args, Debug)]
+struct FiltersArgs {
+    /// A checkpoint radae_node saved (its `checkpoint` parameter).
+    checkpoint: PathBuf,
+    /// Directory for filters_layer1.png, filters_layer2.png, ... (created if missing).
+    #[arg(long, short)]
+    out: PathBuf,
+}
+
+fn filters(a: FiltersArgs) -> Result<(), String> {
+    use radae_nav::learn::{checkpoint, visualize};
+    let model = checkpoint::load(&a.checkpoint).map_err(|e| match e {
+        // Its message already names the file.
+        checkpoint::CheckpointError::Io { .. } => e.to_string(),
+        _ => format!("{}: {e}", a.checkpoint.display()),
+    })?;
+    let net = model.network();
+    if net.layers().is_empty() {
+        // Logistic regression: the heads read the image directly; there is no layer to draw.
+        println!(
+            "{}: a {} model has no hidden layers; no filters written",
+            a.checkpoint.display(),
+            model.config().kind.name()
+        );
+        return Ok(());
+    }
+    let paths = visualize::write_filters(net, &a.out, &visualize::FilterOptions::default())
+        .map_err(|e| e.to_string())?;
+    for p in paths {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
 }
 
 #[derive(Args, Debug)]
@@ -258,6 +294,7 @@ fn main() -> ExitCode {
         Command::Bench(a) => bench(a),
         Command::Record(a) => record(a),
         Command::Replay(a) => replay(a),
+        Command::Filters(a) => filters(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,6 +1,6 @@
 //! `radae-nav experiment` end to end: a short run of every policy writes every file, the
 //! same seed gives the same results.json (timings aside), and bad maps and flags fail with
-//! an error that names the problem.
+//! an error that names the problem. `radae-nav filters` draws a checkpoint's filters.
 
 use serde_json::Value;
 use std::path::Path;
@@ -322,4 +322,64 @@ fn png_size(p: &Path) -> (u32, u32) {
     let mut buf = vec![0; reader.output_buffer_size()];
     let frame = reader.next_frame(&mut buf).unwrap();
     (frame.width, frame.height)
+}
+
+#[test]
+fn filters_draws_a_checkpoint_and_names_a_bad_one() {
+    use radae_nav::learn::{checkpoint, model::Model};
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("radae.ckpt");
+    checkpoint::save(&Model::radae(2, 4), &ckpt).unwrap();
+    let out = dir.path().join("filters");
+    let r = radae_nav(&[
+        "filters",
+        ckpt.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    // Two hidden layers of 64 and 48 units: 18 tiles each, 6 x 3.
+    for l in 1..=2 {
+        let p = out.join(format!("filters_layer{l}.png"));
+        assert_eq!(png_size(&p), (6 * 130 + 2, 3 * 60 + 2));
+        assert!(String::from_utf8_lossy(&r.stdout).contains(&format!("filters_layer{l}.png")));
+    }
+    assert!(!out.join("filters_layer3.png").exists());
+
+    // Logistic regression has no hidden layer: nothing written, and it says so.
+    let lr = dir.path().join("lr.ckpt");
+    checkpoint::save(&Model::lr(1), &lr).unwrap();
+    let lr_out = dir.path().join("lr_filters");
+    let r = radae_nav(&[
+        "filters",
+        lr.to_str().unwrap(),
+        "--out",
+        lr_out.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(String::from_utf8_lossy(&r.stdout).contains("no hidden layers"));
+    assert!(!lr_out.exists());
+
+    // A missing file and a corrupt one fail with the path and the reason.
+    let corrupt = dir.path().join("corrupt.ckpt");
+    let mut bytes = std::fs::read(&ckpt).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0xFF;
+    std::fs::write(&corrupt, bytes).unwrap();
+    let missing = dir.path().join("missing.ckpt");
+    for (path, needle) in [(&missing, "missing.ckpt"), (&corrupt, "corrupt")] {
+        let r = radae_nav(&[
+            "filters",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(!r.status.success(), "{} succeeded", path.display());
+        assert!(
+            err.contains(needle),
+            "error does not name {needle:?}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
 }
