@@ -18,7 +18,7 @@ struct Cli {
 enum Command {
     /// Run the paper's experiment (section 5) on the embedded simulator.
     Experiment(ExperimentArgs),
-    /// Time the learning core: one SGD step and one episode of each model (issue 2).
+    /// Time the learning core: one SGD step and one episode of each model.
     Bench(BenchArgs),
     /// Record ROS 2 topics (DDS) into a rosbag2 bag directory in MCAP.
     Record(RecordArgs),

@@ -8,7 +8,7 @@
 use crate::action::Action;
 use crate::geometry::Pose2D;
 use crate::preprocess::Observation;
-use crate::safety::{SafetyEvent, SafetyLayer, ValidatedConfig};
+use crate::safety::{CorridorLabels, SafetyEvent, SafetyLayer, ValidatedConfig};
 use crate::sensors::{LaserScan, Odometry, RgbFrame};
 use crate::sim::{GroundTruth, Simulator};
 
@@ -26,8 +26,9 @@ const MAX_MOVE_TIME: f64 = 120.0;
 pub struct MoveOutcome {
     /// The move ended in a bump (label y = 0).
     pub bumped: bool,
-    /// Frames taken at 10 Hz while the move ran (not during the reverse).
-    pub frames: Vec<Observation>,
+    /// Frames taken at 10 Hz while the move ran (not during the reverse), each with the
+    /// laser's verdict on L, S, R from the scan of its tick (what safety_node publishes).
+    pub frames: Vec<(Observation, Option<CorridorLabels>)>,
     /// The reverse after a bump did not reach the last safe pose within tolerance.
     pub reverse_failed: bool,
     /// The move did not finish (timeout, or the layer refused it).
@@ -49,6 +50,8 @@ pub struct FrameRecord {
     pub frame: RgbFrame,
     /// Whether the frame was handed to the navigation loop.
     pub learned: bool,
+    /// The laser's verdict from `scan`, given to the loop with a learned frame.
+    pub labels: Option<CorridorLabels>,
     /// The simulator's ground truth (contacts, clearance, true pose), for verification.
     pub truth: GroundTruth,
 }
@@ -120,12 +123,21 @@ impl SimDriver {
 
     /// The learning frame of a frame tick if the loop wants one (`learned`), and the
     /// tick's record with `events` when ticks are kept.
-    fn frame(&mut self, learned: bool, events: Vec<SafetyEvent>) -> Option<Observation> {
+    fn frame(
+        &mut self,
+        learned: bool,
+        events: Vec<SafetyEvent>,
+    ) -> Option<(Observation, Option<CorridorLabels>)> {
         let mut obs = None;
         let mut frame = None;
+        let labels = if learned {
+            self.safety.detector().corridor()
+        } else {
+            None
+        };
         if learned {
             let seed = self.sim.next_observation_seed();
-            obs = Some(self.sim.render_observation_seeded(seed));
+            obs = Some((self.sim.render_observation_seeded(seed), labels));
             if self.log.is_some() {
                 frame = Some(self.sim.render_learning_rgb(seed));
             }
@@ -143,6 +155,7 @@ impl SimDriver {
                 odometry: self.sim.odometry(),
                 frame,
                 learned,
+                labels,
                 truth: self.sim.ground_truth(),
             };
             self.keep(Some(rec), events);
@@ -193,9 +206,9 @@ impl SimDriver {
         self.min_clearance
     }
 
-    /// Stands still for `n` frames (at 10 Hz) and returns them: the images a decision is
-    /// made from at a pose reached by a reverse.
-    pub fn capture_still(&mut self, n: usize) -> Vec<Observation> {
+    /// Stands still for `n` frames (at 10 Hz) and returns them with the laser's verdict
+    /// at each: the images a decision is made from at a pose reached by a reverse.
+    pub fn capture_still(&mut self, n: usize) -> Vec<(Observation, Option<CorridorLabels>)> {
         let mut frames = Vec::with_capacity(n);
         while frames.len() < n {
             if self.tick() {

@@ -11,7 +11,7 @@
 //! | `/scan` | sensor_msgs/LaserScan, 1081 beams | 10 Hz |
 //! | `/odom` | nav_msgs/Odometry | 10 Hz |
 //! | `/tf`, `/tf_static` | tf2_msgs/TFMessage: odom -> base_link; base_link -> laser, camera | 10 Hz, once |
-//! | `/radae/move_labels` | radae_nav/MoveLabels (the laser's verdict on L, S, R the decision was labelled with) | per decision |
+//! | `/radae/move_labels` | radae_nav/MoveLabels (the laser's verdict on L, S, R: with each learning frame, and the one at each decision) | 10 Hz and per decision |
 //! | `/radae/action` | radae_nav/NavAction (the move and eq. 5's p_k) | per move |
 //! | `/radae/move_command` | radae_nav/MoveCommand (moves and recovery turns) | per move |
 //! | `/radae/move_status` | radae_nav/MoveStatus | per event |
@@ -184,6 +184,11 @@ impl RunRecorder {
                     )],
                 };
                 self.put(self.ch.tf, ns, &tf)?;
+                // The verdict the loop saw this frame with, before the frame (a replay
+                // pairs each image with the latest labels, as radae_node does).
+                if let Some(c) = &f.labels {
+                    self.put(self.ch.labels, ns, &crate::ros::nav::move_labels(c))?;
+                }
                 let mut img = convert::image_to_msg(&f.frame, "camera");
                 img.header.stamp = stamp;
                 self.put(self.ch.image, ns, &img)?;

@@ -79,6 +79,8 @@ pub struct RecordedEpisode {
     /// The laser's labels (radae_nav/MoveLabels) latest at the decision, if the bag has
     /// them: the dense labels of a `supervision = laser` run.
     pub labels: Option<Labels>,
+    /// The latest MoveLabels when each image arrived (empty when unknown).
+    pub image_labels: Vec<Option<Labels>>,
 }
 
 /// What a replay found and computed.
@@ -136,8 +138,8 @@ struct Episodes {
     ep: EpisodeLoop,
     awaited: Option<AwaitedMove>,
     current: Option<RecordedEpisode>,
-    /// Images of the next decision, once the loop has them.
-    pending: Option<Vec<Observation>>,
+    /// Images of the next decision, once the loop has them, and their labels.
+    pending: Option<(Vec<Observation>, Vec<Option<Labels>>)>,
     /// The latest frames, for a decision the bag gave the loop no frames for (a bag that
     /// starts mid-run, a move right after a recovery turn).
     recent: VecDeque<Observation>,
@@ -199,10 +201,10 @@ impl Episodes {
             self.bad += 1;
             return;
         };
-        let images = self
+        let (images, image_labels) = self
             .pending
             .take()
-            .unwrap_or_else(|| self.recent.iter().cloned().collect());
+            .unwrap_or_else(|| (self.recent.iter().cloned().collect(), Vec::new()));
         self.ep.decide::<NoLearner>(None, images.clone());
         self.ep.started();
         self.awaited = Some(AwaitedMove::new(episode, mv));
@@ -214,6 +216,7 @@ impl Episodes {
             bumped: false,
             images,
             labels: self.labels.take(),
+            image_labels,
         });
     }
 
@@ -226,7 +229,7 @@ impl Episodes {
                 self.awaited = None;
                 let (_, next) = self.ep.finish::<NoLearner>(None, bumped, aborted);
                 if let Next::Decide(images) = next {
-                    self.pending = Some(images);
+                    self.pending = Some((images, self.ep.decision_image_labels().to_vec()));
                 }
                 if let Some(mut e) = self.current.take() {
                     e.bumped = bumped;
@@ -268,7 +271,7 @@ impl Episodes {
         }
         self.recent.push_back(obs.clone());
         if let Next::Decide(images) = self.ep.on_frame(obs) {
-            self.pending = Some(images);
+            self.pending = Some((images, self.ep.decision_image_labels().to_vec()));
         }
     }
 
@@ -293,7 +296,11 @@ impl Episodes {
             }
         } else if m.is::<MoveLabels>() {
             match m.decode::<MoveLabels>() {
-                Ok(l) => self.labels = Some(crate::ros::nav::labels_of(&l)),
+                Ok(l) => {
+                    let l = crate::ros::nav::labels_of(&l);
+                    self.labels = Some(l);
+                    self.ep.on_labels(l);
+                }
                 Err(_) => bad(self),
             }
         } else if m.is::<BumpEvent>() {
@@ -396,7 +403,12 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayReport, String>
     let (mut bumps, mut p_replay, mut p_recorded) = (vec![], vec![], vec![]);
     for e in &episodes {
         let t1 = Instant::now();
-        nav.next_decision(Some(learner.as_ref()), e.images.clone(), e.labels);
+        nav.next_decision(
+            Some(learner.as_ref()),
+            e.images.clone(),
+            e.labels,
+            e.image_labels.clone(),
+        );
         // The robot's move, whatever this learner would have chosen.
         nav.override_action(e.action);
         let predict_ms = t1.elapsed().as_secs_f64() * 1e3;

@@ -71,7 +71,10 @@ pub struct RecordTarget {
 /// Frames taken standing still until the loop has the images of its next decision.
 fn still_images(drv: &mut SimDriver, ep: &mut EpisodeLoop) -> Vec<Observation> {
     loop {
-        for f in drv.capture_still(1) {
+        for (f, labels) in drv.capture_still(1) {
+            if let Some(c) = labels {
+                ep.on_labels(c.labels());
+            }
             if let Next::Decide(imgs) = ep.on_frame(f) {
                 return imgs;
             }
@@ -204,7 +207,10 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
         record(&mut bag, &mut res.warnings, |b| b.ticks(&drv.take_ticks()));
         res.reverse_failures += out.reverse_failed as usize;
         // The driver keeps only the frames taken before a bump, as the loop wants.
-        for f in out.frames {
+        for (f, labels) in out.frames {
+            if let Some(c) = labels {
+                ep.on_labels(c.labels());
+            }
             ep.on_frame(f);
         }
 

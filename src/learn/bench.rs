@@ -1,4 +1,4 @@
-//! `radae-nav bench`: the timings of issue 2's benchmark section, as one JSON object.
+//! `radae-nav bench`: the timings behind BENCHMARKS.md, as one JSON object.
 //!
 //! - `sgd_step_ms`: median of one combined-objective SGD step (L_disc + lambda L_gen,
 //!   update of every layer and the head) on a batch of 5 through
@@ -13,6 +13,8 @@
 //!   layer, so each action is timed equally often and the sizes stay near the paper's
 //!   initial ones (the cost of an episode grows with the layers, and later sizes depend
 //!   on what the controller learned from the stream).
+//! - `episode_ms["radae3_dense"]`: RA-DAE with `--method dense`'s training settings
+//!   ([`crate::method`]), every head labelled at every episode (dense self-supervision).
 //! - `sgd_step_flops`: the step's floating-point operation count (GEMMs, 2 per
 //!   multiply-add; element-wise work excluded), `sgd_step_gflops` the rate reached, and
 //!   `fraction_of_peak` against one core's nominal peak for the instructions the step's
@@ -57,7 +59,7 @@ impl Default for BenchOptions {
 /// The benchmark's figures (see the module docs).
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchReport {
-    /// Median ms of one episode's learning work: `radae1`, `radae3`, `radae3_1pass` (one
+    /// Median ms of one episode's learning work: `radae1`, `radae3`, `radae3_dense`, `radae3_1pass` (one
     /// SGD step per batch instead of the default 5), `sdae3`, `lr`.
     pub episode_ms: BTreeMap<String, f64>,
     /// The same, in thread CPU time: on a shared machine the wall clock also counts the
@@ -169,7 +171,8 @@ pub fn sgd_step_ms(steps: usize) -> (f64, f64) {
 }
 
 /// Median wall and CPU ms of one episode of `model` (module docs), and its final sizes.
-pub fn episode_ms(mut model: Model, opts: &BenchOptions) -> (f64, f64, Vec<usize>) {
+/// With `dense`, every head is labelled at every episode, as laser supervision does.
+pub fn episode_ms(mut model: Model, opts: &BenchOptions, dense: bool) -> (f64, f64, Vec<usize>) {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let mut times = Vec::with_capacity(opts.episodes);
     let mut cpu = Vec::with_capacity(opts.episodes);
@@ -179,8 +182,14 @@ pub fn episode_ms(mut model: Model, opts: &BenchOptions) -> (f64, f64, Vec<usize
             .collect();
         let action = Action::ALL[rng.random_range(0..3)];
         let safe = rng.random_bool(0.7);
+        let labels = if dense {
+            super::Labels(std::array::from_fn(|_| Some(rng.random_bool(0.6))))
+                .with(action, Some(safe))
+        } else {
+            super::Labels::one(action, safe)
+        };
         let (t, c) = (Instant::now(), thread_cpu_ms());
-        model.train(action, &imgs, safe);
+        model.train_labelled(&imgs, labels, safe);
         let tail = &imgs[imgs.len().saturating_sub(5)..];
         std::hint::black_box(model.predict(tail));
         if e >= opts.warmup_episodes {
@@ -218,14 +227,22 @@ pub fn run(opts: &BenchOptions) -> BenchReport {
         p.iterations = 1;
         Model::new(p.with_seed(1).check().expect("valid"))
     };
-    for (name, model) in [
-        ("radae1", Model::radae(1, 1)),
-        ("radae3", Model::radae(3, 1)),
-        ("radae3_1pass", single_pass),
-        ("sdae3", Model::sdae(3, 1)),
-        ("lr", Model::lr(1)),
+    let dense = Model::new(
+        crate::method::Method::Dense
+            .learner_params(super::config::ModelKind::Radae, 3, &Default::default())
+            .with_seed(1)
+            .check()
+            .expect("the dense preset is valid"),
+    );
+    for (name, model, labels) in [
+        ("radae1", Model::radae(1, 1), false),
+        ("radae3", Model::radae(3, 1), false),
+        ("radae3_1pass", single_pass, false),
+        ("radae3_dense", dense, true),
+        ("sdae3", Model::sdae(3, 1), false),
+        ("lr", Model::lr(1), false),
     ] {
-        let (wall, cpu, s) = episode_ms(model, opts);
+        let (wall, cpu, s) = episode_ms(model, opts, labels);
         episode.insert(name.to_string(), wall);
         episode_cpu.insert(name.to_string(), cpu);
         sizes.insert(name.to_string(), s);

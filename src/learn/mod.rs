@@ -182,8 +182,20 @@ pub trait Learner {
     /// Trains every labelled head on `images` (the images seen at the decision), then
     /// takes the adaptation step. `safe` is the outcome of the move taken: it drives
     /// B_ft's admission (eq. 6). [`Learner::train`] is this with one label.
-    fn train_labelled(&mut self, images: &[Observation], labels: Labels, safe: bool)
-        -> TrainReport;
+    fn train_labelled(
+        &mut self,
+        images: &[Observation],
+        labels: Labels,
+        safe: bool,
+    ) -> TrainReport {
+        self.train_groups(&[(labels, images)], safe)
+    }
+
+    /// One episode whose images come in groups with labels of their own (the laser's
+    /// verdict at the pose each group was seen from): every group is split into batches
+    /// that train its labelled heads, then one adaptation step. `safe` as in
+    /// [`Learner::train_labelled`].
+    fn train_groups(&mut self, groups: &[(Labels, &[Observation])], safe: bool) -> TrainReport;
 
     /// p_k for every move k: the mean output of head k over `images` (eq. 5's inputs).
     fn predict(&self, images: &[Observation]) -> [f32; NUM_ACTIONS];

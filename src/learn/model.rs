@@ -406,22 +406,28 @@ impl Learner for Model {
         self.cfg.kind.name()
     }
 
-    fn train_labelled(
-        &mut self,
-        images: &[Observation],
-        labels: Labels,
-        safe: bool,
-    ) -> TrainReport {
-        if images.is_empty() || labels.count() == 0 {
+    fn train_groups(&mut self, groups: &[(Labels, &[Observation])], safe: bool) -> TrainReport {
+        let groups: Vec<&(Labels, &[Observation])> = groups
+            .iter()
+            .filter(|(l, imgs)| l.count() > 0 && !imgs.is_empty())
+            .collect();
+        if groups.is_empty() {
             return TrainReport::default();
         }
-        for img in images {
-            self.mean.update(img);
+        for (_, imgs) in &groups {
+            for img in imgs.iter() {
+                self.mean.update(img);
+            }
         }
         self.refresh_mean();
-        let batches: Vec<PoolBatch> = images
-            .chunks(self.cfg.batch_size)
-            .map(|c| PoolBatch::labelled(labels, c.iter().cloned().map(Arc::new).collect()))
+        let bs = self.cfg.batch_size;
+        let batches: Vec<PoolBatch> = groups
+            .iter()
+            .flat_map(|(labels, imgs)| {
+                imgs.chunks(bs).map(move |c| {
+                    PoolBatch::labelled(*labels, c.iter().cloned().map(Arc::new).collect())
+                })
+            })
             .collect();
         if self.cfg.denoise_steps > 0 {
             self.denoise(&batches);
@@ -439,7 +445,7 @@ impl Learner for Model {
         }
         // L_c per labelled head, so the controller's state keeps the paper's scale whether
         // one head or three are labelled.
-        let nb = (batches.len() * labels.count()) as f64;
+        let nb: f64 = batches.iter().map(|b| b.labels.count() as f64).sum();
         // L_g per input value (the paper's sum / d), so the state's components are of
         // order 1 like L_c.
         let l_gen = l_gen / batches.len() as f64 / INPUT_DIM as f64;

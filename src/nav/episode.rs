@@ -75,6 +75,10 @@ pub struct EpisodeLoop {
     nav: Navigator,
     phase: Phase,
     frames: Vec<Observation>,
+    /// The latest laser labels when each of `frames` arrived.
+    frame_labels: Vec<Option<Labels>>,
+    /// Those of the images of the last [`Next::Decide`].
+    decide_labels: Vec<Option<Labels>>,
     still_frames: usize,
     labels: Option<Labels>,
 }
@@ -86,6 +90,8 @@ impl EpisodeLoop {
             nav,
             phase: Phase::Still,
             frames: Vec::new(),
+            frame_labels: Vec::new(),
+            decide_labels: Vec::new(),
             still_frames: STILL_FRAMES,
             labels: None,
         }
@@ -106,24 +112,42 @@ impl EpisodeLoop {
         self.phase
     }
 
-    /// One preprocessed camera frame (10 Hz). While standing still it may complete the
-    /// images of the next decision.
+    /// One preprocessed camera frame (10 Hz), seen with the latest laser labels given by
+    /// [`EpisodeLoop::on_labels`]. While standing still it may complete the images of the
+    /// next decision.
     pub fn on_frame(&mut self, obs: Observation) -> Next {
         match self.phase {
             Phase::Still => {
-                self.frames.push(obs);
+                self.push(obs);
                 if self.frames.len() >= self.still_frames {
+                    self.decide_labels = std::mem::take(&mut self.frame_labels);
                     Next::Decide(std::mem::take(&mut self.frames))
                 } else {
                     Next::Wait
                 }
             }
             Phase::Moving => {
-                self.frames.push(obs);
+                self.push(obs);
                 Next::Wait
             }
             Phase::Decided | Phase::Bumped | Phase::Recovering => Next::Wait,
         }
+    }
+
+    /// The laser labels the images of the last [`Next::Decide`] were seen with, one per
+    /// image (until [`EpisodeLoop::decide`] takes them).
+    pub fn decision_image_labels(&self) -> &[Option<Labels>] {
+        &self.decide_labels
+    }
+
+    fn push(&mut self, obs: Observation) {
+        self.frames.push(obs);
+        self.frame_labels.push(self.labels);
+    }
+
+    fn clear_frames(&mut self) {
+        self.frames.clear();
+        self.frame_labels.clear();
     }
 
     /// The laser's labels of L, S and R from the latest scan
@@ -141,9 +165,11 @@ impl EpisodeLoop {
         learner: Option<&L>,
         images: Vec<Observation>,
     ) -> Choice<'_> {
-        self.frames.clear();
+        self.clear_frames();
         let labels = self.labels;
-        let choice = self.nav.next_decision(learner, images, labels);
+        // The labels the images were seen with, if these are the images this loop gave.
+        let per_image = std::mem::take(&mut self.decide_labels);
+        let choice = self.nav.next_decision(learner, images, labels, per_image);
         self.phase = match choice {
             Choice::Move(_) => Phase::Decided,
             Choice::Escape(_) => Phase::Recovering,
@@ -155,7 +181,7 @@ impl EpisodeLoop {
     /// before it no longer describe the robot's pose.
     pub fn started(&mut self) {
         self.phase = Phase::Moving;
-        self.frames.clear();
+        self.clear_frames();
         self.labels = None;
     }
 
@@ -181,6 +207,7 @@ impl EpisodeLoop {
     ) -> (EpisodeRecord, Next) {
         let rec = self.nav.finish_episode(learner, bumped);
         let frames = std::mem::take(&mut self.frames);
+        let frame_labels = std::mem::take(&mut self.frame_labels);
         let batch = self.nav.batch_size();
         if self.nav.needs_recovery() {
             self.phase = Phase::Recovering;
@@ -191,7 +218,9 @@ impl EpisodeLoop {
             return (rec, Next::Wait);
         }
         self.phase = Phase::Decided;
-        (rec, Next::Decide(decision_images(&frames, batch)))
+        let images = decision_images(&frames, batch);
+        self.decide_labels = frame_labels[frames.len() - images.len()..].to_vec();
+        (rec, Next::Decide(images))
     }
 
     /// A recovery turn began that this loop did not ask for (the robot of a bag being
@@ -199,7 +228,7 @@ impl EpisodeLoop {
     /// [`EpisodeLoop::recovery_done`].
     pub fn recovery_started(&mut self) {
         self.phase = Phase::Recovering;
-        self.frames.clear();
+        self.clear_frames();
     }
 
     /// The recovery turn ended (however it ended): collect still frames afresh; labels
@@ -207,7 +236,7 @@ impl EpisodeLoop {
     pub fn recovery_done(&mut self) {
         self.nav.recovered();
         self.phase = Phase::Still;
-        self.frames.clear();
+        self.clear_frames();
         self.labels = None;
     }
 }

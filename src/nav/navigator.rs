@@ -122,6 +122,10 @@ pub struct Decision {
     pub images: Vec<Observation>,
     /// The laser's labels at the decision pose, with [`Supervision::Laser`] (else none).
     pub labels: Labels,
+    /// With [`Supervision::Laser`], the laser's labels at the pose each image was taken
+    /// from (one per image; empty when unknown): each batch of images is labelled by the
+    /// verdict at its own last image, so a label describes what that image saw.
+    pub image_labels: Vec<Option<Labels>>,
 }
 
 /// What the navigator chose to do next.
@@ -277,6 +281,7 @@ impl Navigator {
             rule: SelectionRule::First,
             images,
             labels: Labels::NONE,
+            image_labels: Vec::new(),
         });
         self.pending.as_ref().expect("just set")
     }
@@ -291,6 +296,7 @@ impl Navigator {
         learner: Option<&L>,
         images: Vec<Observation>,
         labels: Option<Labels>,
+        image_labels: Vec<Option<Labels>>,
     ) -> Choice<'_> {
         if self.episode == 0 && self.pending.is_none() {
             return Choice::Move(self.first_decision(images));
@@ -312,6 +318,9 @@ impl Navigator {
         self.decide_from(probs, images);
         if let (Some(d), Supervision::Laser) = (self.pending.as_mut(), self.cfg.supervision) {
             d.labels = labels.unwrap_or(Labels::NONE);
+            if image_labels.len() == d.images.len() {
+                d.image_labels = image_labels;
+            }
         }
         Choice::Move(self.pending.as_ref().expect("just set"))
     }
@@ -343,6 +352,7 @@ impl Navigator {
             rule,
             images,
             labels: Labels::NONE,
+            image_labels: Vec::new(),
         });
         self.pending.as_ref().expect("just set")
     }
@@ -374,7 +384,18 @@ impl Navigator {
         let labels = d.labels.with(d.action, Some(!bumped));
         let report = match learner {
             Some(l) if self.episode > 0 && !d.images.is_empty() => {
-                Some(l.train_labelled(&d.images, labels, !bumped))
+                let taken = |l: Option<Labels>| l.unwrap_or(d.labels).with(d.action, Some(!bumped));
+                let bs = self.cfg.batch_size;
+                let groups: Vec<(Labels, &[Observation])> = if d.image_labels.is_empty() {
+                    vec![(labels, &d.images[..])]
+                } else {
+                    d.images
+                        .chunks(bs)
+                        .zip(d.image_labels.chunks(bs))
+                        .map(|(imgs, ls)| (taken(ls.last().copied().flatten()), imgs))
+                        .collect()
+                };
+                Some(l.train_groups(&groups, !bumped))
             }
             _ => None,
         };
@@ -420,13 +441,10 @@ mod tests {
         fn name(&self) -> &'static str {
             "spy"
         }
-        fn train_labelled(
-            &mut self,
-            images: &[Observation],
-            labels: Labels,
-            _safe: bool,
-        ) -> TrainReport {
-            self.trained.push((labels, images.len()));
+        fn train_groups(&mut self, groups: &[(Labels, &[Observation])], _: bool) -> TrainReport {
+            for (labels, images) in groups {
+                self.trained.push((*labels, images.len()));
+            }
             TrainReport::default()
         }
         fn predict(&self, _: &[Observation]) -> [f32; 3] {
@@ -530,7 +548,7 @@ mod tests {
             };
             nav.first_decision(vec![obs(1)]);
             nav.finish_episode(Some(&mut spy), false);
-            let d = nav.next_decision(Some(&spy), vec![obs(2)], Some(laser));
+            let d = nav.next_decision(Some(&spy), vec![obs(2)], Some(laser), vec![]);
             assert_eq!(d.decision().unwrap().action, Action::Right);
             let rec = nav.finish_episode(Some(&mut spy), true);
             assert_eq!(rec.labels, want, "{sup:?}");
@@ -544,9 +562,48 @@ mod tests {
         };
         nav.first_decision(vec![obs(1)]);
         nav.finish_episode(Some(&mut spy), false);
-        nav.next_decision(Some(&spy), vec![obs(2)], Some(laser));
+        nav.next_decision(Some(&spy), vec![obs(2)], Some(laser), vec![]);
         let rec = nav.finish_episode(Some(&mut spy), false);
         assert_eq!(rec.labels.get(Action::Right), Some(true));
+    }
+
+    #[test]
+    fn each_batch_takes_the_laser_labels_of_its_last_image() {
+        let mut nav = Navigator::new(cfg(|c| c.supervision = Supervision::Laser), 1);
+        let mut spy = Spy {
+            trained: vec![],
+            p: [0.1, 0.8, 0.2],
+        };
+        nav.first_decision(vec![obs(1)]);
+        nav.finish_episode(Some(&mut spy), false);
+        let far = Labels([Some(true), Some(true), Some(true)]);
+        let near = Labels([Some(false), Some(false), Some(true)]);
+        // 7 images: a batch of 5 seen far from the wall, then 2 near it (the last unknown).
+        let imgs: Vec<_> = (0..7).map(obs).collect();
+        let mut per = vec![Some(far); 5];
+        per.extend([Some(near), None]);
+        nav.next_decision(Some(&spy), imgs, Some(near), per);
+        let rec = nav.finish_episode(Some(&mut spy), false);
+        // S (taken) completed: y = 1 in both batches; the others by each batch's laser,
+        // the last batch's unknown label falling back to the decision's.
+        assert_eq!(
+            spy.trained,
+            vec![
+                (Labels([Some(true), Some(true), Some(true)]), 5),
+                (Labels([Some(false), Some(true), Some(true)]), 2),
+            ]
+        );
+        assert_eq!(rec.labels, Labels([Some(false), Some(true), Some(true)]));
+        // Labels that do not match the images one for one are not used per image.
+        nav.next_decision(
+            Some(&spy),
+            vec![obs(1), obs(2)],
+            Some(far),
+            vec![Some(near)],
+        );
+        spy.trained.clear();
+        nav.finish_episode(Some(&mut spy), false);
+        assert_eq!(spy.trained, vec![(far, 2)]);
     }
 
     #[test]
@@ -559,17 +616,17 @@ mod tests {
         nav.first_decision(vec![obs(1)]);
         nav.finish_episode::<Spy>(None, false);
         assert_eq!(
-            nav.next_decision(Some(&spy), vec![obs(2)], None),
+            nav.next_decision(Some(&spy), vec![obs(2)], None, vec![]),
             Choice::Escape(std::f64::consts::PI)
         );
         assert!(nav.pending().is_none());
         assert_eq!((nav.escapes(), nav.episode()), (1, 1), "not an episode");
         // Right after an escape: eq. 5's random move.
-        let c = nav.next_decision(Some(&spy), vec![obs(3)], None);
+        let c = nav.next_decision(Some(&spy), vec![obs(3)], None, vec![]);
         assert_eq!(c.decision().unwrap().rule, SelectionRule::RandomAll);
         nav.finish_episode::<Spy>(None, false);
         assert!(matches!(
-            nav.next_decision(Some(&spy), vec![obs(4)], None),
+            nav.next_decision(Some(&spy), vec![obs(4)], None, vec![]),
             Choice::Escape(_)
         ));
         // A candidate: no escape. Without a learner (reference policies): never.
@@ -577,11 +634,11 @@ mod tests {
             trained: vec![],
             p: [0.1, 0.5, 0.3],
         };
-        let c = nav.next_decision(Some(&ok), vec![obs(5)], None);
+        let c = nav.next_decision(Some(&ok), vec![obs(5)], None, vec![]);
         assert_eq!(c.decision().unwrap().action, Action::Straight);
         nav.finish_episode::<Spy>(None, false);
         assert!(nav
-            .next_decision::<Spy>(None, vec![obs(6)], None)
+            .next_decision::<Spy>(None, vec![obs(6)], None, vec![])
             .decision()
             .is_some());
         nav.finish_episode::<Spy>(None, false);
@@ -589,7 +646,7 @@ mod tests {
         let mut paper = Navigator::new(cfg(|_| {}), 1);
         paper.first_decision(vec![obs(1)]);
         paper.finish_episode::<Spy>(None, false);
-        let c = paper.next_decision(Some(&spy), vec![obs(2)], None);
+        let c = paper.next_decision(Some(&spy), vec![obs(2)], None, vec![]);
         assert_eq!(c.decision().unwrap().rule, SelectionRule::RandomAll);
     }
 
