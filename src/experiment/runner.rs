@@ -251,7 +251,7 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
         res.bumps += rec.bumped as usize;
         if let (Some(laser), false) = (decision_laser, out.aborted) {
             res.laser_checked += 1;
-            res.laser_agreed += (laser == !rec.bumped) as usize;
+            res.laser_agreed += (laser != rec.bumped) as usize;
         }
         res.train_ms.push(train_ms);
         res.predict_ms.push(predict_ms);
