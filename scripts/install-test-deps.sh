@@ -56,3 +56,11 @@ if ! "$PY" -c 'import importlib.metadata as m; assert m.version("colcon-cargo-ro
   "$PY" -m pip install -q colcon-common-extensions "colcon-cargo-ros2==0.5.3" \
     || "$PY" -m pip install -q --break-system-packages colcon-common-extensions "colcon-cargo-ros2==0.5.3"
 fi
+# Node.js >= 20 and npm (tests/bag_foxglove.rs installs Foxglove's npm libraries itself, pinned
+# in tests/js/package-lock.json, into a temporary folder; @foxglove/rosmsg2-serialization 3.1
+# needs Node 20). Debian bookworm's nodejs is 18: use that only if there is none at all.
+if ! command -v npm >/dev/null || ! command -v node >/dev/null; then
+  $SUDO apt-get install -y -qq --no-install-recommends -o DPkg::Lock::Timeout=600 nodejs npm
+fi
+node_major=$(node -p 'process.versions.node.split(".")[0]')
+[ "$node_major" -ge 20 ] || echo "install-test-deps: WARNING: Node.js $(node --version) is older than 20; tests/bag_foxglove.rs needs 20" >&2

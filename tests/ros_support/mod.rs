@@ -388,11 +388,23 @@ pub fn genpy_classes(out: &Path) -> PathBuf {
 /// it (`tag`; deleted afterwards), with [`IN_NETNS`] set so the test knows where it is, and
 /// asserts that it passed within `timeout`. ROS 2 traffic then never leaves the namespace.
 pub fn rerun_in_netns(tag: &str, test: &str, timeout: Duration) {
+    rerun_in_netns_with(tag, test, timeout, &[]);
+}
+
+/// [`rerun_in_netns`] with extra environment variables for the test inside (e.g. where to
+/// leave what it made for the outer test to check).
+pub fn rerun_in_netns_with(
+    tag: &str,
+    test: &str,
+    timeout: Duration,
+    envs: &[(&str, &std::ffi::OsStr)],
+) {
     let ns = Netns::create(tag);
     let exe = std::env::current_exe().unwrap();
     let mut cmd = ns.command(exe.to_str().unwrap());
     cmd.args(["--exact", test, "--nocapture", "--test-threads=1"])
-        .env(IN_NETNS, &ns.name);
+        .env(IN_NETNS, &ns.name)
+        .envs(envs.iter().copied());
     let child = Peer::spawn("test in namespace", &mut cmd);
     let out = child.wait_output(timeout).unwrap_or_else(|| {
         panic!(
