@@ -4,6 +4,8 @@
      roslaunch radae_nav robot.launch camera_device:=/dev/video0 hokuyo_port:=/dev/ttyACM0 -->
 <launch>
   <arg name="camera_device" default="/dev/video0"/>
+  <!-- A video file or image sequence (frames/%04d.png) to play instead of the device. -->
+  <arg name="camera_file" default=""/>
   <arg name="hokuyo_port" default="/dev/ttyACM0"/>
   <arg name="model" default="radae"/>
   <arg name="layers" default="1"/>
@@ -15,6 +17,7 @@
 
   <node pkg="radae_nav" type="camera_node" name="camera_node" output="screen" respawn="true">
     <param name="device_path" value="$(arg camera_device)"/>
+    <param name="file" value="$(arg camera_file)"/>
     <param name="frame_id" value="camera"/>
   </node>
 
