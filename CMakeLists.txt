@@ -23,11 +23,18 @@ if(RADAE_CARGO_PROFILE STREQUAL "dev")
 else()
   set(RADAE_PROFILE_DIR ${RADAE_CARGO_PROFILE})
 endif()
+# Cargo features of the build and of the ctest test (e.g. camera: OpenCV capture); none by
+# default, so the package builds without OpenCV.
+set(RADAE_CARGO_FEATURES "" CACHE STRING "cargo features of the installed binaries")
+set(RADAE_CARGO_FEATURE_ARGS "")
+if(RADAE_CARGO_FEATURES)
+  set(RADAE_CARGO_FEATURE_ARGS --features ${RADAE_CARGO_FEATURES})
+endif()
 set(RADAE_BINARIES radae-nav radae_node sim_node safety_node hokuyo_node camera_node)
 
 add_custom_target(radae_nav_cargo ALL
   COMMAND ${CMAKE_COMMAND} -E env CARGO_TARGET_DIR=${RADAE_CARGO_TARGET_DIR}
-          ${CARGO} build --profile ${RADAE_CARGO_PROFILE} --bins
+          ${CARGO} build --profile ${RADAE_CARGO_PROFILE} --bins ${RADAE_CARGO_FEATURE_ARGS}
   WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
   COMMENT "cargo build --profile ${RADAE_CARGO_PROFILE} (radae_nav)"
   USES_TERMINAL)
@@ -47,7 +54,7 @@ if(CATKIN_ENABLE_TESTING)
   separate_arguments(RADAE_CARGO_TEST_ARG_LIST UNIX_COMMAND "${RADAE_CARGO_TEST_ARGS}")
   add_test(NAME radae_nav_cargo_test
     COMMAND ${CMAKE_COMMAND} -E env CARGO_TARGET_DIR=${RADAE_CARGO_TARGET_DIR}
-            ${CARGO} test --profile ${RADAE_CARGO_PROFILE} ${RADAE_CARGO_TEST_ARG_LIST}
+            ${CARGO} test --profile ${RADAE_CARGO_PROFILE} ${RADAE_CARGO_FEATURE_ARGS} ${RADAE_CARGO_TEST_ARG_LIST}
     WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
 endif()
 

@@ -14,12 +14,18 @@
 #
 # Slow (a cargo build of the whole package); scripts/test.sh runs it once. CARGO_TARGET_DIR
 # (default: this checkout's target/) is shared by both builds so dependencies build once;
-# RADAE_COLCON_PROFILE picks the cargo profile (default dev, to reuse the debug build).
+# RADAE_COLCON_PROFILE picks the cargo profile (default dev, to reuse the debug build);
+# RADAE_CARGO_FEATURES the cargo features of both builds (scripts/test.sh: camera, which
+# tests/ros2_launch.rs needs and the earlier camera tests already built).
+#
+# RADAE_COLCON_ROS2_INSTALL=DIR copies the ROS 2 install base (DIR/radae_nav/...) to DIR for
+# tests/ros2_launch.rs; with RADAE_COLCON_ROS2_ONLY=1 the script stops there.
 set -euo pipefail
 SRC="$(cd "$(dirname "$0")/.." && pwd)"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$SRC/target}"
 PROFILE="${RADAE_COLCON_PROFILE:-dev}"
 PROFILE_DIR=$([ "$PROFILE" = dev ] && echo debug || echo "$PROFILE")
+FEATURES="${RADAE_CARGO_FEATURES:-}"
 WS="$(mktemp -d /tmp/radae-colcon.XXXXXX)"
 trap 'rm -rf "$WS"' EXIT
 
@@ -55,7 +61,9 @@ AMENT_PY=/usr/lib/python3/dist-packages/ament_index_python
 [ -d "$AMENT_PY" ] || fail "$AMENT_PY missing: run scripts/install-test-deps.sh"
 mkdir -p "$WS/pylib" && ln -s "$AMENT_PY" "$WS/pylib/"
 cargo_args=()
-[ "$PROFILE" = dev ] || cargo_args=(--cargo-args --profile "$PROFILE")
+[ "$PROFILE" = dev ] || cargo_args+=(--profile "$PROFILE")
+[ -z "$FEATURES" ] || cargo_args+=(--features "$FEATURES")
+[ ${#cargo_args[@]} -eq 0 ] || cargo_args=(--cargo-args "${cargo_args[@]}")
 (cd "$WS" && PYTHONPATH="$WS/pylib${PYTHONPATH:+:$PYTHONPATH}" ROS_VERSION=2 colcon build --build-base build2 --install-base install2 \
   --event-handlers console_direct- "${cargo_args[@]}") || fail "colcon build (ROS 2) exited non-zero"
 I2="$WS/install2/radae_nav"
@@ -66,7 +74,19 @@ ls "$I2/share/radae_nav/msg/"*.msg >/dev/null 2>&1 || fail "ROS 2: share/radae_n
 [ -d "$I2/share/radae_nav/launch_configs" ] || fail "ROS 2: share/radae_nav/launch_configs missing"
 [ -e "$I2/share/ament_index/resource_index/packages/radae_nav" ] || fail "ROS 2: ament index entry missing"
 cmp -s "$SRC/msg/NavAction.msg" "$I2/share/radae_nav/msg/NavAction.msg" || fail "ROS 2: installed msg differs"
+case ",$FEATURES," in *,camera,*)
+  # colcon-cargo-ros2 installs the binaries from the shared target directory: a cargo run
+  # without the feature in between would have put other ones there.
+  ! grep -aq "built without the" "$I2/lib/radae_nav/camera_node" \
+    || fail "ROS 2: camera_node was installed without the camera feature";;
+esac
 echo "ROS 2 install: $(cd "$I2" && find lib share -maxdepth 3 | sort | tr '\n' ' ')"
+if [ -n "${RADAE_COLCON_ROS2_INSTALL:-}" ]; then
+  mkdir -p "$RADAE_COLCON_ROS2_INSTALL"
+  cp -a "$WS/install2/." "$RADAE_COLCON_ROS2_INSTALL/"
+  echo "ROS 2 install base copied to $RADAE_COLCON_ROS2_INSTALL"
+  [ "${RADAE_COLCON_ROS2_ONLY:-0}" = 1 ] && exit 0
+fi
 
 echo "== colcon test, ROS_VERSION=2"
 # colcon-cargo-ros2 tests with `cargo test --target-dir build2/radae_nav`: that target's profile
@@ -75,6 +95,7 @@ echo "== colcon test, ROS_VERSION=2"
   || ln -s "$CARGO_TARGET_DIR/$PROFILE_DIR" "$WS/build2/radae_nav/$PROFILE_DIR"
 test_args=(--cargo-args --lib)
 [ "$PROFILE" = dev ] || test_args+=(--profile "$PROFILE")
+[ -z "$FEATURES" ] || test_args+=(--features "$FEATURES")
 (cd "$WS" && PYTHONPATH="$WS/pylib${PYTHONPATH:+:$PYTHONPATH}" ROS_VERSION=2 colcon --log-base "$WS/log_test2" \
   test --build-base build2 --install-base install2 --event-handlers console_direct- "${test_args[@]}") \
   || fail "colcon test (ROS 2) exited non-zero"
@@ -83,7 +104,8 @@ check_colcon_test "ROS 2" build2 "$WS/log_test2"
 echo "== ROS_VERSION=1 (catkin, cargo profile $PROFILE)"
 (cd "$WS" && ROS_VERSION=1 colcon build --build-base build1 --install-base install1 \
   --event-handlers console_direct- \
-  --cmake-args -DPYTHON_EXECUTABLE=/usr/bin/python3 -DRADAE_CARGO_PROFILE="$PROFILE") \
+  --cmake-args -DPYTHON_EXECUTABLE=/usr/bin/python3 -DRADAE_CARGO_PROFILE="$PROFILE" \
+  -DRADAE_CARGO_FEATURES="$FEATURES") \
   || fail "colcon build (ROS 1) exited non-zero"
 I1="$WS/install1/radae_nav"
 [ -x "$I1/lib/radae_nav/radae-nav" ] || fail "ROS 1: lib/radae_nav/radae-nav not installed"
