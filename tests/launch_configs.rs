@@ -164,9 +164,10 @@ fn parse_launch(file: &str) -> (Vec<(String, String)>, Vec<LaunchNode>, Option<S
 
 #[test]
 fn ros2_launch_xml_launches_what_the_ros1_launch_files_do() {
-    // ros2 launch is not installable here (neither Debian nor PyPI ships it); the ROS 1
-    // files run under roslaunch in tests/nodes_ros1.rs. This holds each ROS 2 file to its
-    // ROS 1 twin: the same arguments and defaults, nodes, parameters and YAML defaults.
+    // The ROS 1 files run under roslaunch (tests/nodes_ros1.rs, tests/robot_launch_ros1.rs),
+    // the ROS 2 files under ROS 2's own `ros2 launch` (tests/ros2_launch.rs). This holds
+    // each ROS 2 file to its ROS 1 twin: the same arguments and defaults, nodes, parameters
+    // and YAML defaults.
     for (ros1, ros2) in [
         ("sim.launch", "sim.launch.xml"),
         ("robot.launch", "robot.launch.xml"),
