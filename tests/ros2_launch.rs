@@ -633,7 +633,7 @@ fn robot_inside() {
     let s = setup_in_namespace();
     let dir = tempfile::tempdir().unwrap();
     let video = dir.path().join("clip.avi");
-    write_video(&video, 1800);
+    write_video(&video, 3600);
     let ckpt = dir.path().join("robot ckpt").join("radae.ckpt");
     std::fs::create_dir_all(ckpt.parent().unwrap()).unwrap();
     let pty = dir.path().join("hokuyo");
