@@ -7,6 +7,9 @@
   <!-- A video file or image sequence (frames/%04d.png) to play instead of the device. -->
   <arg name="camera_file" default=""/>
   <arg name="hokuyo_port" default="/dev/ttyACM0"/>
+  <!-- paper (Algorithm 1 and eq. 5 as published) or dense (laser labels for every move,
+       escape, greedy selection, tuned training; README "Methods"). -->
+  <arg name="method" default="paper"/>
   <arg name="model" default="radae"/>
   <arg name="layers" default="1"/>
   <arg name="seed" default="1"/>
@@ -32,6 +35,7 @@
 
   <node pkg="radae_nav" type="radae_node" name="radae_node" output="screen">
     <rosparam command="load" file="$(arg cfg)/radae_node.yaml"/>
+    <param name="method" value="$(arg method)"/>
     <param name="model" value="$(arg model)"/>
     <param name="layers" value="$(arg layers)"/>
     <param name="seed" value="$(arg seed)"/>

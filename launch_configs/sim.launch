@@ -4,6 +4,9 @@
   <arg name="world" default="indoor"/>
   <arg name="start" default="0"/>
   <arg name="seed" default="1"/>
+  <!-- paper (Algorithm 1 and eq. 5 as published) or dense (laser labels for every move,
+       escape, greedy selection, tuned training; README "Methods"). -->
+  <arg name="method" default="paper"/>
   <arg name="model" default="radae"/>
   <arg name="layers" default="1"/>
   <arg name="checkpoint" default=""/>
@@ -35,6 +38,7 @@
 
   <node pkg="radae_nav" type="radae_node" name="radae_node" output="screen" required="true">
     <rosparam command="load" file="$(arg cfg)/radae_node.yaml"/>
+    <param name="method" value="$(arg method)"/>
     <param name="model" value="$(arg model)"/>
     <param name="layers" value="$(arg layers)"/>
     <param name="seed" value="$(arg seed)"/>

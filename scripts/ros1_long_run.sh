@@ -5,7 +5,7 @@
 # `radae-nav experiment` with the same world, start, seed and depth. Prints L_NW per window
 # of 25 episodes for both, so one can see whether the nodes learn as the experiment does.
 #
-#   scripts/ros1_long_run.sh [EPISODES=500] [SEED=1] [LAYERS=3] [WORLD=indoor] [SIM_SPEED=10]
+#   scripts/ros1_long_run.sh [EPISODES=500] [SEED=1] [LAYERS=3] [WORLD=indoor] [SIM_SPEED=10] [METHOD=paper]
 #
 # (Above about 10x the nodes' topics fall behind sim time and the safety layer's watchdog
 # holds the robot.)
@@ -19,6 +19,7 @@ SEED=${2:-1}
 LAYERS=${3:-3}
 WORLD=${4:-indoor}
 SPEED=${5:-10}
+METHOD=${6:-paper}
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 OUT="$ROOT/out/ros1_long_run"
 mkdir -p "$OUT"
@@ -74,7 +75,7 @@ done
 setsid rostopic echo -p /radae/episode >"$OUT/episodes.csv" 2>/dev/null &
 PIDS+=($!)
 setsid roslaunch "$ROOT/launch_configs/sim.launch" "world:=$WORLD" "seed:=$SEED" \
-    "layers:=$LAYERS" "sim_speed:=$SPEED" lockstep:=true image_width:=128 image_height:=96 \
+    "layers:=$LAYERS" "sim_speed:=$SPEED" "method:=$METHOD" lockstep:=true image_width:=128 image_height:=96 \
     >"$OUT/roslaunch.log" 2>&1 &
 PIDS+=($!)
 
@@ -92,7 +93,7 @@ done
 echo >&2
 echo "ROS 1: $N episodes in $(($(date +%s) - T0)) s wall"
 
-"$ROOT/target/release/radae-nav" experiment --world "$WORLD" --models radae \
+"$ROOT/target/release/radae-nav" experiment --world "$WORLD" --models radae --method "$METHOD" \
     --layers "$LAYERS" --seeds "$SEED" --episodes "$N" --quiet --out "$OUT/in_process" >/dev/null
 
 python3 - "$OUT" "$N" <<'EOF'

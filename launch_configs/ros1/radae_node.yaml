@@ -1,4 +1,5 @@
 # radae_node defaults (ROS 1). Keep in step with ../ros2/radae_node.yaml.
+method: paper
 model: radae
 layers: 1
 seed: 1

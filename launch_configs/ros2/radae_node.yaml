@@ -1,6 +1,7 @@
 # radae_node defaults (ROS 2 params file, any node name). Keep in step with ../ros1/radae_node.yaml.
 /**:
   ros__parameters:
+    method: paper
     model: radae
     layers: 1
     seed: 1
