@@ -11,35 +11,11 @@ use radae_nav::ros::msg::diagnostic_msgs;
 use radae_nav::ros::msg::radae_nav::{EpisodeResult, NavAction, NetworkStatus};
 use radae_nav::ros::{Backend, Node, Qos};
 use ros_support::*;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 const EPISODES: usize = 50;
-
-/// A catkin-like install prefix holding the cargo-built node binaries: `prefix/.catkin`,
-/// `prefix/lib/radae_nav/<node>`, `prefix/share/radae_nav/{package.xml,launch_configs,msg}`.
-fn catkin_prefix(dir: &Path) -> PathBuf {
-    let prefix = dir.join("install");
-    let lib = prefix.join("lib/radae_nav");
-    let share = prefix.join("share/radae_nav");
-    std::fs::create_dir_all(&lib).unwrap();
-    std::fs::create_dir_all(&share).unwrap();
-    std::fs::write(prefix.join(".catkin"), "").unwrap();
-    for (name, exe) in [
-        ("sim_node", env!("CARGO_BIN_EXE_sim_node")),
-        ("safety_node", env!("CARGO_BIN_EXE_safety_node")),
-        ("radae_node", env!("CARGO_BIN_EXE_radae_node")),
-    ] {
-        std::os::unix::fs::symlink(exe, lib.join(name)).unwrap();
-    }
-    let src = manifest_dir();
-    std::fs::copy(src.join("package.xml"), share.join("package.xml")).unwrap();
-    for d in ["launch_configs", "msg"] {
-        std::os::unix::fs::symlink(src.join(d), share.join(d)).unwrap();
-    }
-    prefix
-}
 
 /// Environment that lets roslaunch/rosrun/rospack find the prefix.
 fn catkin_env(cmd: &mut Command, prefix: &Path) {
@@ -72,7 +48,14 @@ fn ros1_navigation_loop_learns_over_roslaunch() {
     require("rostopic");
     let core = Roscore::start();
     let dir = tempfile::tempdir().unwrap();
-    let prefix = catkin_prefix(dir.path());
+    let prefix = catkin_prefix(
+        dir.path(),
+        &[
+            ("sim_node", env!("CARGO_BIN_EXE_sim_node")),
+            ("safety_node", env!("CARGO_BIN_EXE_safety_node")),
+            ("radae_node", env!("CARGO_BIN_EXE_radae_node")),
+        ],
+    );
     let ckpt = dir.path().join("radae.ckpt");
     let bag = dir.path().join("run.bag");
     let pydir = genpy_classes(&dir.path().join("py"));

@@ -16,63 +16,9 @@ mod ros_support;
 use radae_nav::ros::msg::sensor_msgs::{Image, LaserScan};
 use radae_nav::ros::{Backend, Node, Qos};
 use ros_support::*;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant, SystemTime};
-
-/// A catkin-like install prefix holding the cargo-built node binaries (as tests/nodes_ros1.rs).
-fn catkin_prefix(dir: &Path) -> PathBuf {
-    let prefix = dir.join("install");
-    let lib = prefix.join("lib/radae_nav");
-    let share = prefix.join("share/radae_nav");
-    std::fs::create_dir_all(&lib).unwrap();
-    std::fs::create_dir_all(&share).unwrap();
-    std::fs::write(prefix.join(".catkin"), "").unwrap();
-    for (name, exe) in [
-        ("camera_node", env!("CARGO_BIN_EXE_camera_node")),
-        ("hokuyo_node", env!("CARGO_BIN_EXE_hokuyo_node")),
-        ("safety_node", env!("CARGO_BIN_EXE_safety_node")),
-        ("radae_node", env!("CARGO_BIN_EXE_radae_node")),
-    ] {
-        std::os::unix::fs::symlink(exe, lib.join(name)).unwrap();
-    }
-    let src = manifest_dir();
-    std::fs::copy(src.join("package.xml"), share.join("package.xml")).unwrap();
-    for d in ["launch_configs", "msg"] {
-        std::os::unix::fs::symlink(src.join(d), share.join(d)).unwrap();
-    }
-    prefix
-}
-
-/// A 160x120 video of `n` frames (MJPG), each a different colour.
-fn write_video(path: &Path, n: usize) {
-    use opencv::core::{Mat, Scalar, Size, CV_8UC3};
-    use opencv::prelude::*;
-    use opencv::videoio;
-    let fourcc = videoio::VideoWriter::fourcc('M', 'J', 'P', 'G').unwrap();
-    let mut w = videoio::VideoWriter::new_with_backend(
-        path.to_str().unwrap(),
-        videoio::CAP_FFMPEG,
-        fourcc,
-        30.0,
-        Size::new(160, 120),
-        true,
-    )
-    .unwrap();
-    assert!(w.is_opened().unwrap(), "no MJPG writer");
-    for k in 0..n {
-        let v = (k % 200) as f64;
-        let m = Mat::new_rows_cols_with_default(
-            120,
-            160,
-            CV_8UC3,
-            Scalar::new(v, 255.0 - v, 128.0, 0.0),
-        )
-        .unwrap();
-        w.write(&m).unwrap();
-    }
-    w.release().unwrap();
-}
 
 fn secs(t: &radae_nav::ros::msg::builtin_interfaces::Time) -> f64 {
     f64::from(t.sec) + f64::from(t.nanosec) * 1e-9
@@ -89,9 +35,17 @@ fn ros1_robot_launch_runs_on_the_emulator_and_a_video() {
     require("rosnode");
     let core = Roscore::start();
     let dir = tempfile::tempdir().unwrap();
-    let prefix = catkin_prefix(dir.path());
+    let prefix = catkin_prefix(
+        dir.path(),
+        &[
+            ("camera_node", env!("CARGO_BIN_EXE_camera_node")),
+            ("hokuyo_node", env!("CARGO_BIN_EXE_hokuyo_node")),
+            ("safety_node", env!("CARGO_BIN_EXE_safety_node")),
+            ("radae_node", env!("CARGO_BIN_EXE_radae_node")),
+        ],
+    );
     let video = dir.path().join("clip.avi");
-    write_video(&video, 900);
+    camera_frames::write_small_video(&video, 900);
     let ckpt = dir.path().join("robot ckpt").join("radae.ckpt");
     std::fs::create_dir_all(ckpt.parent().unwrap()).unwrap();
     let pty = dir.path().join("hokuyo");

@@ -561,36 +561,6 @@ fn ros2_launch_robot_launch_xml() {
     run_in_namespace("launch-robot", ROBOT_TEST);
 }
 
-/// A 160x120 video of `n` frames (MJPG), each a different grey level.
-fn write_video(path: &Path, n: usize) {
-    use opencv::core::{Mat, Scalar, Size, CV_8UC3};
-    use opencv::prelude::*;
-    use opencv::videoio;
-    let fourcc = videoio::VideoWriter::fourcc('M', 'J', 'P', 'G').unwrap();
-    let mut w = videoio::VideoWriter::new_with_backend(
-        path.to_str().unwrap(),
-        videoio::CAP_FFMPEG,
-        fourcc,
-        30.0,
-        Size::new(160, 120),
-        true,
-    )
-    .unwrap();
-    assert!(w.is_opened().unwrap(), "no MJPG writer");
-    for k in 0..n {
-        let v = (k % 200) as f64;
-        let m = Mat::new_rows_cols_with_default(
-            120,
-            160,
-            CV_8UC3,
-            Scalar::new(v, 255.0 - v, 128.0, 0.0),
-        )
-        .unwrap();
-        w.write(&m).unwrap();
-    }
-    w.release().unwrap();
-}
-
 /// Kills `node` (SIGKILL, by its pid); waits until launch has respawned it and `event`
 /// messages flow again; the new pid.
 fn kill_and_respawn(launch: &Launch, peer: &mut JsonLines, node: &str, event: &str) -> u32 {
@@ -633,7 +603,7 @@ fn robot_inside() {
     let s = setup_in_namespace();
     let dir = tempfile::tempdir().unwrap();
     let video = dir.path().join("clip.avi");
-    write_video(&video, 3600);
+    camera_frames::write_small_video(&video, 3600);
     let ckpt = dir.path().join("robot ckpt").join("radae.ckpt");
     std::fs::create_dir_all(ckpt.parent().unwrap()).unwrap();
     let pty = dir.path().join("hokuyo");

@@ -114,6 +114,35 @@ pub fn write_video(path: &Path, n: usize) -> (String, u8) {
     panic!("no codec among FFV1, HFYU, MJPG could be written");
 }
 
+/// A small (160x120) MJPG video of `n` frames, each a different colour: a long-running
+/// camera source for the launch tests, quick to write.
+pub fn write_small_video(path: &Path, n: usize) {
+    use opencv::core::{Scalar, CV_8UC3};
+    let fourcc = videoio::VideoWriter::fourcc('M', 'J', 'P', 'G').unwrap();
+    let mut w = videoio::VideoWriter::new_with_backend(
+        path.to_str().unwrap(),
+        videoio::CAP_FFMPEG,
+        fourcc,
+        30.0,
+        Size::new(160, 120),
+        true,
+    )
+    .unwrap();
+    assert!(w.is_opened().unwrap(), "no MJPG writer");
+    for k in 0..n {
+        let v = (k % 200) as f64;
+        let m = Mat::new_rows_cols_with_default(
+            120,
+            160,
+            CV_8UC3,
+            Scalar::new(v, 255.0 - v, 128.0, 0.0),
+        )
+        .unwrap();
+        w.write(&m).unwrap();
+    }
+    w.release().unwrap();
+}
+
 /// The calibration the sequence test gives the node (camera_calibration's format).
 pub const CALIBRATION: &str = include_str!("../data/firefly_mv.yaml");
 

@@ -99,6 +99,28 @@ pub fn free_port() -> u16 {
 }
 
 /// The crate's root (where msg/ lives).
+/// A catkin-like install prefix holding cargo-built node binaries: `prefix/.catkin`,
+/// `prefix/lib/radae_nav/<node>` for each (name, executable) of `nodes`,
+/// `prefix/share/radae_nav/{package.xml,launch_configs,msg}`: what roslaunch needs to find
+/// the package after `source install/setup.bash`.
+pub fn catkin_prefix(dir: &Path, nodes: &[(&str, &str)]) -> PathBuf {
+    let prefix = dir.join("install");
+    let lib = prefix.join("lib/radae_nav");
+    let share = prefix.join("share/radae_nav");
+    std::fs::create_dir_all(&lib).unwrap();
+    std::fs::create_dir_all(&share).unwrap();
+    std::fs::write(prefix.join(".catkin"), "").unwrap();
+    for (name, exe) in nodes {
+        std::os::unix::fs::symlink(exe, lib.join(name)).unwrap();
+    }
+    let src = manifest_dir();
+    std::fs::copy(src.join("package.xml"), share.join("package.xml")).unwrap();
+    for d in ["launch_configs", "msg"] {
+        std::os::unix::fs::symlink(src.join(d), share.join(d)).unwrap();
+    }
+    prefix
+}
+
 pub fn manifest_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
