@@ -72,16 +72,12 @@ fn adaptation(a: Option<Adaptation>) -> (&'static str, i32) {
 /// A fresh learner of `kind` under `method`'s settings; a bad `layers` is an error naming
 /// the parameter, never a panic.
 fn build_model(kind: &str, layers: usize, seed: u64, method: Method) -> Result<Model, RosError> {
-    let k = match kind {
-        "radae" => LearnerKind::Radae,
-        "sdae" => LearnerKind::Sdae,
-        "lr" => LearnerKind::Lr,
-        other => {
-            return Err(RosError::Config(format!(
-                "model `{other}`: radae, sdae or lr"
-            )))
-        }
-    };
+    // The experiment's names, so `model` takes what `--models` takes.
+    let k = kind
+        .parse::<radae_nav::experiment::config::ModelKind>()
+        .ok()
+        .and_then(|m| m.learner())
+        .ok_or_else(|| RosError::Config(format!("model `{kind}`: radae, sdae or lr")))?;
     if k != LearnerKind::Lr && !(1..=6).contains(&layers) {
         return Err(RosError::Config(format!(
             "layers = {layers}: RA-DAE and SDAE need 1 to 6 hidden layers (the paper's: 1 or 3)"

@@ -39,7 +39,18 @@ impl ModelKind {
 
     /// Whether the policy learns (RA-DAE, SDAE, LR), as opposed to a reference policy.
     pub fn has_learner(self) -> bool {
-        !matches!(self, ModelKind::Random | ModelKind::Oracle)
+        self.learner().is_some()
+    }
+
+    /// The learner this policy runs, `None` for the reference policies.
+    pub fn learner(self) -> Option<crate::learn::config::ModelKind> {
+        use crate::learn::config::ModelKind as L;
+        match self {
+            ModelKind::Radae => Some(L::Radae),
+            ModelKind::Sdae => Some(L::Sdae),
+            ModelKind::Lr => Some(L::Lr),
+            ModelKind::Random | ModelKind::Oracle => None,
+        }
     }
 }
 

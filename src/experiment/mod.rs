@@ -27,16 +27,10 @@ use std::path::Path;
 /// The hyperparameters each learner of `cfg` ran with (its method's and the overrides),
 /// for results.json: what "the preset's settings" were, in full.
 fn learner_settings(cfg: &ExperimentConfig) -> Vec<(String, crate::learn::config::LearnerParams)> {
-    use crate::learn::config::ModelKind as L;
     cfg.models
         .iter()
         .filter_map(|m| {
-            let k = match m {
-                config::ModelKind::Radae => L::Radae,
-                config::ModelKind::Sdae => L::Sdae,
-                config::ModelKind::Lr => L::Lr,
-                _ => return None,
-            };
+            let k = m.learner()?;
             Some((
                 m.name().to_string(),
                 cfg.method.learner_params(k, cfg.layers, &cfg.tuning),

@@ -2,7 +2,6 @@
 //! settings with `--method paper`).
 
 use super::config::ModelKind;
-use crate::learn::config::ModelKind as LearnerKind;
 use crate::learn::model::Model;
 use crate::learn::Learner;
 use crate::method::{Method, Tuning};
@@ -17,11 +16,8 @@ pub fn build(
     method: Method,
     overrides: &Tuning,
 ) -> Result<Option<Box<dyn Learner + Send>>, String> {
-    let learner = match kind {
-        ModelKind::Radae => LearnerKind::Radae,
-        ModelKind::Sdae => LearnerKind::Sdae,
-        ModelKind::Lr => LearnerKind::Lr,
-        ModelKind::Random | ModelKind::Oracle => return Ok(None),
+    let Some(learner) = kind.learner() else {
+        return Ok(None);
     };
     let cfg = method
         .learner_params(learner, layers, overrides)
