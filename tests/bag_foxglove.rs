@@ -3,7 +3,7 @@
 //! in tests/js/package.json and package-lock.json) are installed by `npm ci` into a fresh
 //! temporary folder (npm's cache keeps repeats fast) and decode EVERY message of
 //!
-//! - a bag from `radae-nav experiment --record` (all 12 channels, our own types included):
+//! - a bag from `radae-nav experiment --record` (all 13 channels, our own types included):
 //!   each NavAction's probabilities equal the run's (results.json), each LaserScan's ranges
 //!   and each Image's pixels equal what our reader reads from the same bag;
 //! - a `radae-nav record` bag of an independent publisher (PyPI cyclonedds, in a network
@@ -17,6 +17,7 @@
 mod ros_support;
 
 use radae_nav::bag::reader::{messages, BagMessage};
+use radae_nav::ros::msg::radae_nav::MoveLabels;
 use radae_nav::ros::msg::sensor_msgs::{Image, LaserScan};
 use ros_support::*;
 use serde_json::Value;
@@ -253,7 +254,7 @@ fn foxglove_decodes_every_message_of_an_experiment_bag() {
         summary["channels"]
     );
     assert_eq!(summary["profile"], "ros2");
-    assert_eq!(summary["channels"].as_array().unwrap().len(), 12);
+    assert_eq!(summary["channels"].as_array().unwrap().len(), 13);
     assert!(
         summary["channels"]
             .as_array()
@@ -292,6 +293,19 @@ fn foxglove_decodes_every_message_of_an_experiment_bag() {
             "episode {episode}: foxglove {}, run {want:?}",
             m["probabilities"]
         );
+    }
+
+    // MoveLabels (the dense labels): Foxglove reads the verdicts our reader reads.
+    let labels: Vec<MoveLabels> = ours
+        .iter()
+        .filter(|m| m.is::<MoveLabels>())
+        .map(|m| m.decode::<MoveLabels>().unwrap())
+        .collect();
+    let fox = on(&lines, "/radae/move_labels");
+    assert!(!labels.is_empty(), "the run recorded its labels");
+    assert_eq!(fox.len(), labels.len());
+    for (f, l) in fox.iter().zip(&labels) {
+        assert_eq!(f["msg"]["free"], Value::from(l.free.to_vec()), "{f}");
     }
 
     // LaserScan: every range of every scan as our reader reads it, bit for bit.
