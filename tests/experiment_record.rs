@@ -11,7 +11,7 @@ use radae_nav::experiment::config::{ExperimentConfig, ModelKind};
 use radae_nav::experiment::replay::{replay, ReplayOptions};
 use radae_nav::experiment::results::RunResult;
 use radae_nav::ros::msg::radae_nav::{
-    BumpEvent, EpisodeResult, MoveCommand, MoveStatus, NavAction,
+    BumpEvent, EpisodeResult, MoveCommand, MoveLabels, MoveStatus, NavAction,
 };
 use radae_nav::ros::msg::sensor_msgs;
 use radae_nav::ros::Message;
@@ -110,6 +110,10 @@ fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
     assert_eq!(count("/radae/action"), EPISODES);
     assert_eq!(count("/radae/episode"), EPISODES);
     assert_eq!(count("/radae/bump"), run.bumps);
+    assert!(
+        count("/radae/move_labels") > EPISODES,
+        "the laser's verdict with the learning frames and every decision"
+    );
     assert_eq!(
         count("/radae/move_command"),
         EPISODES + run.recoveries,
@@ -161,7 +165,7 @@ fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
         .iter()
         .any(|t| t[1] == "laser" && (t[2].as_f64().unwrap() - 0.2).abs() < 1e-9));
     assert_eq!(v["mcap"]["profile"], "ros2");
-    assert_eq!(v["mcap"]["channels"], 12);
+    assert_eq!(v["mcap"]["channels"], 13, "with /radae/move_labels");
     assert!(v["mcap"]["chunk_indexes"].as_u64().unwrap() > 0);
     let total: usize = v["counts"]
         .as_object()
@@ -185,6 +189,7 @@ fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
         ("radae_nav/MoveStatus", md5::<MoveStatus>()),
         ("radae_nav/BumpEvent", md5::<BumpEvent>()),
         ("radae_nav/EpisodeResult", md5::<EpisodeResult>()),
+        ("radae_nav/MoveLabels", md5::<MoveLabels>()),
         ("sensor_msgs/Image", md5::<sensor_msgs::Image>()),
         ("sensor_msgs/LaserScan", md5::<sensor_msgs::LaserScan>()),
     ] {

@@ -187,7 +187,9 @@ impl RunRecorder {
                 // The verdict the loop saw this frame with, before the frame (a replay
                 // pairs each image with the latest labels, as radae_node does).
                 if let Some(c) = &f.labels {
-                    self.put(self.ch.labels, ns, &crate::ros::nav::move_labels(c))?;
+                    let mut l = crate::ros::nav::move_labels(c);
+                    l.header.stamp = stamp;
+                    self.put(self.ch.labels, ns, &l)?;
                 }
                 let mut img = convert::image_to_msg(&f.frame, "camera");
                 img.header.stamp = stamp;
@@ -225,10 +227,14 @@ impl RunRecorder {
         labels: Option<&crate::safety::CorridorLabels>,
     ) -> Result<(), BagError> {
         let ns = t_ns + DECISION_NS;
-        if let Some(c) = labels {
-            self.put(self.ch.labels, ns, &crate::ros::nav::move_labels(c))?;
-        }
         let stamp = Time::from_nanos(ns as i64);
+        if let Some(c) = labels {
+            // Stamped with the log time, as every message of the bag (its scan's time is
+            // the /scan message's).
+            let mut l = crate::ros::nav::move_labels(c);
+            l.header.stamp = stamp;
+            self.put(self.ch.labels, ns, &l)?;
+        }
         let a = nav_action(stamp, episode, d);
         self.current = (episode, a.r#move);
         self.put(self.ch.action, ns, &a)?;

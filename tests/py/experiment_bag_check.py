@@ -9,8 +9,8 @@ import json
 import sys
 from pathlib import Path
 
-OURS = ('radae_nav/msg/NavAction', 'radae_nav/msg/MoveCommand', 'radae_nav/msg/MoveStatus',
-        'radae_nav/msg/BumpEvent', 'radae_nav/msg/EpisodeResult')
+# Our own types (radae_nav/msg/*) are registered from the bag's schemas, whichever it holds.
+OURS = 'radae_nav/msg/'
 
 
 def stamp(h):
@@ -28,7 +28,7 @@ def main():
     with Reader(path) as r:
         for c in r.connections:
             out['types'][c.topic] = c.msgtype
-            if c.msgtype in OURS:
+            if c.msgtype.startswith(OURS):
                 text = c.msgdef.data.split('=' * 80)[0]
                 store.register(get_types_from_msg(text, c.msgtype))
         last = -1
