@@ -48,6 +48,17 @@ fn without_timings(mut v: Value) -> Value {
     v
 }
 
+/// `radae-nav experiment --quiet --out OUT` with `base` then `extra`, which must succeed:
+/// its results.json and its output.
+fn succeed(out: &Path, base: &[&str], extra: &[&str]) -> (Value, Output) {
+    let mut args = vec!["experiment", "--quiet", "--out", out.to_str().unwrap()];
+    args.extend_from_slice(base);
+    args.extend_from_slice(extra);
+    let o = radae_nav(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (read_json(&out.join("results.json")), o)
+}
+
 fn read_json(p: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
@@ -239,23 +250,8 @@ fn bad_maps_and_flags_name_the_problem() {
 fn loop_settings_reach_the_runs_and_results_json() {
     let dir = tempfile::tempdir().unwrap();
     let run = |name: &str, extra: &[&str]| {
-        let out = dir.path().join(name);
-        let mut args = vec![
-            "experiment",
-            "--models",
-            "random",
-            "--episodes",
-            "100",
-            "--seeds",
-            "1,2",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        let o = radae_nav(&args);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        (read_json(&out.join("results.json")), o)
+        let base = ["--models", "random", "--episodes", "100", "--seeds", "1,2"];
+        succeed(&dir.path().join(name), &base, extra)
     };
     let recoveries = |v: &Value| -> u64 {
         v["runs"]
@@ -295,23 +291,8 @@ fn loop_settings_reach_the_runs_and_results_json() {
 fn presets_reach_results_json_and_repeat() {
     let dir = tempfile::tempdir().unwrap();
     let run = |name: &str, extra: &[&str]| {
-        let out = dir.path().join(name);
-        let mut args = vec![
-            "experiment",
-            "--models",
-            "radae,lr",
-            "--episodes",
-            "40",
-            "--seeds",
-            "3",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        let o = radae_nav(&args);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        read_json(&out.join("results.json"))
+        let base = ["--models", "radae,lr", "--episodes", "40", "--seeds", "3"];
+        succeed(&dir.path().join(name), &base, extra).0
     };
     let dense = run("dense", &["--method", "dense"]);
     assert_eq!(dense["method"], "dense");

@@ -100,7 +100,9 @@ fn rosmsg_md5_agrees_for_our_messages() {
         .filter(|t| t.type_name.starts_with("radae_nav/"))
         .collect();
     // Every message of msg/ (a new one is checked without editing this test).
-    let files = std::fs::read_dir(manifest_dir().join("msg")).unwrap().count();
+    let files = std::fs::read_dir(manifest_dir().join("msg"))
+        .unwrap()
+        .count();
     assert_eq!(ours.len(), files);
     assert!(files >= 7, "msg/ holds our messages");
     // rosmsg md5 reads the md5 from the Python classes, so make them as catkin would.
