@@ -17,7 +17,7 @@ use radae_nav::ros::msg::sensor_msgs::{Image, LaserScan};
 use radae_nav::ros::{Backend, Node, Qos};
 use ros_support::*;
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant, SystemTime};
 
 fn secs(t: &radae_nav::ros::msg::builtin_interfaces::Time) -> f64 {
@@ -49,19 +49,7 @@ fn ros1_robot_launch_runs_on_the_emulator_and_a_video() {
     let ckpt = dir.path().join("robot ckpt").join("radae.ckpt");
     std::fs::create_dir_all(ckpt.parent().unwrap()).unwrap();
     let pty = dir.path().join("hokuyo");
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_hokuyo_emulator"));
-    cmd.args(["--model", "utm-30lx", "--pty", pty.to_str().unwrap()])
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit());
-    let mut emulator = Peer::spawn("hokuyo_emulator", &mut cmd);
-    {
-        use std::io::BufRead;
-        let out = emulator.child.as_mut().unwrap().stdout.take().unwrap();
-        let mut line = String::new();
-        std::io::BufReader::new(out).read_line(&mut line).unwrap();
-        assert!(line.starts_with("serving"), "hokuyo_emulator: `{line}`");
-    }
+    let emulator = hokuyo_emulator_on_pty(Path::new(env!("CARGO_BIN_EXE_hokuyo_emulator")), &pty);
 
     core.export_env();
     let node = Node::init_with("robot_launch_monitor", Backend::Ros1, &[]).expect("monitor");

@@ -607,19 +607,10 @@ fn robot_inside() {
     let ckpt = dir.path().join("robot ckpt").join("radae.ckpt");
     std::fs::create_dir_all(ckpt.parent().unwrap()).unwrap();
     let pty = dir.path().join("hokuyo");
-    let mut cmd = Command::new(s.install.join("radae_nav/lib/radae_nav/hokuyo_emulator"));
-    cmd.args(["--model", "utm-30lx", "--pty", pty.to_str().unwrap()])
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit());
-    let mut emulator = Peer::spawn("hokuyo_emulator", &mut cmd);
-    {
-        use std::io::BufRead;
-        let out = emulator.child.as_mut().unwrap().stdout.take().unwrap();
-        let mut line = String::new();
-        std::io::BufReader::new(out).read_line(&mut line).unwrap();
-        assert!(line.starts_with("serving"), "hokuyo_emulator: `{line}`");
-    }
+    let emulator = hokuyo_emulator_on_pty(
+        &s.install.join("radae_nav/lib/radae_nav/hokuyo_emulator"),
+        &pty,
+    );
     let mut peer = watcher(true);
     let mut launch = Launch::start(
         &s,

@@ -121,6 +121,25 @@ pub fn catkin_prefix(dir: &Path, nodes: &[(&str, &str)]) -> PathBuf {
     prefix
 }
 
+/// The Hokuyo emulator `exe` (a UTM-30LX) serving on a pty at `pty`, once it says it is
+/// serving; stopped with its process group when the returned peer is dropped.
+pub fn hokuyo_emulator_on_pty(exe: &Path, pty: &Path) -> Peer {
+    let mut cmd = Command::new(exe);
+    cmd.args(["--model", "utm-30lx", "--pty", pty.to_str().unwrap()])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit());
+    let mut emulator = Peer::spawn("hokuyo_emulator", &mut cmd);
+    {
+        use std::io::BufRead;
+        let out = emulator.child.as_mut().unwrap().stdout.take().unwrap();
+        let mut line = String::new();
+        std::io::BufReader::new(out).read_line(&mut line).unwrap();
+        assert!(line.starts_with("serving"), "hokuyo_emulator: `{line}`");
+    }
+    emulator
+}
+
 pub fn manifest_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
