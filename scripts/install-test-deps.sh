@@ -18,6 +18,9 @@ DEBS+=(libopencv-dev clang libclang-dev)
 # The nodes' end-to-end tests (tests/nodes_*.rs): roslaunch, rosbag record/info, rostopic hz/echo
 # and rosparam as named packages (ros-core pulls them in today; named so they stay).
 DEBS+=(python3-roslaunch python3-rosbag python3-rostopic python3-rosparam coreutils)
+# `rosbag compress --lz4` for the compressed ROS 1 bags of tests/bag_replay.rs (python3-rosbag
+# pulls it in today; named so it stays).
+DEBS+=(python3-roslz4)
 # camera_node's ROS 1 test subscribes with rospy (tests/ros_support/camera_peer_ros1.py).
 DEBS+=(python3-rospy)
 missing=()

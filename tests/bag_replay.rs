@@ -89,9 +89,36 @@ fn write_run(dir: &Path) -> Vec<bool> {
     bumps
 }
 
+/// `bag` compressed by Debian's `rosbag compress FLAG` into `dir`; checks with `rosbag info`
+/// that its chunks are compressed as asked.
+fn rosbag_compress(bag: &Path, flag: &str, dir: &Path) -> std::path::PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    output_ok(
+        Command::new("rosbag")
+            .args(["compress", "-q", flag, "--output-dir"])
+            .arg(dir)
+            .arg(bag),
+        "rosbag compress",
+    );
+    let packed = dir.join(bag.file_name().unwrap());
+    let info = output_ok(
+        Command::new("rosbag").arg("info").arg(&packed),
+        "rosbag info",
+    );
+    let info = String::from_utf8_lossy(&info.stdout);
+    let compression = flag.trim_start_matches('-');
+    assert!(
+        info.lines()
+            .any(|l| l.starts_with("compression:") && l.contains(compression)),
+        "{info}"
+    );
+    packed
+}
+
 #[test]
 fn replay_ros2_and_ros1_bags() {
     require("rosbags-convert");
+    require_python(DEBIAN_PYTHON, &["rosbag", "roslz4"]);
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     let bumps = write_run(&dir);
@@ -128,6 +155,17 @@ fn replay_ros2_and_ros1_bags() {
     assert_eq!(r1.results.runs[0].l_w_windows, run.l_w_windows);
     assert_eq!(r1.results.runs[0].layer_sizes, run.layer_sizes);
 
+    // Robots record with `rosbag record --lz4` or `--bz2`: the same bag compressed by
+    // Debian's rosbag replays to the same episodes.
+    for (flag, compression) in [("--lz4", "lz4"), ("--bz2", "bz2")] {
+        let packed = rosbag_compress(&ros1, flag, &tmp.path().join(compression));
+        assert_eq!(
+            replay(&packed, &opts).unwrap().episodes,
+            r2.episodes,
+            "{compression}"
+        );
+    }
+
     // The command prints the windows and the experiment's table.
     let out = Command::new(env!("CARGO_BIN_EXE_radae-nav"))
         .args([
@@ -160,10 +198,11 @@ fn replay_ros2_and_ros1_bags() {
 }
 
 /// Our ROS 1 reader on bags written by Debian's `rosbag` (the reference ROS 1 writer): many
-/// chunks, connection records inside them and in the index; compressed chunks fail clearly.
+/// chunks, connection records inside them and in the index; bz2 and lz4 chunks, written by
+/// rosbag itself and by `rosbag compress`, read message for message as the plain bag.
 #[test]
 fn reads_bags_written_by_debian_rosbag() {
-    require_python(DEBIAN_PYTHON, &["rosbag", "genpy"]);
+    require_python(DEBIAN_PYTHON, &["rosbag", "genpy", "roslz4"]);
     let tmp = tempfile::tempdir().unwrap();
     let classes = genpy_classes(&tmp.path().join("py"));
     let write = |name: &str, compression: &str| {
@@ -205,10 +244,20 @@ fn reads_bags_written_by_debian_rosbag() {
         .iter()
         .any(|m| m.topic == "/chatter" && m.type_name == "std_msgs/String"));
 
-    let bz2 = write("bz2.bag", "bz2");
-    let err = radae_nav::bag::reader::messages(&bz2)
-        .unwrap()
-        .find_map(Result::err)
-        .expect("a bz2 bag is refused");
-    assert!(err.to_string().contains("bz2"), "{err}");
+    let read = |p: &Path| -> Vec<_> {
+        radae_nav::bag::reader::messages(p)
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+    };
+    for compression in ["bz2", "lz4"] {
+        let written = write(&format!("{compression}.bag"), compression);
+        assert_eq!(read(&written), msgs, "written with {compression}");
+        let packed = rosbag_compress(
+            &plain,
+            &format!("--{compression}"),
+            &tmp.path().join(compression),
+        );
+        assert_eq!(read(&packed), msgs, "rosbag compress --{compression}");
+    }
 }

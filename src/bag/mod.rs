@@ -4,7 +4,7 @@
 //! - [`rosbag2`]: the bag directory writer (DIR/DIR_0.mcap + metadata.yaml) in the form
 //!   `ros2 bag record` and PyPI `rosbags` produce.
 //! - [`record`]: the DDS recorder: raw CDR pass-through of every discovered ROS topic.
-//! - [`ros1bag`]: a reader of ROS 1 bags (format 2.0, uncompressed chunks).
+//! - [`ros1bag`]: ROS 1 bags (format 2.0; uncompressed, bz2 and lz4 chunks).
 //! - [`reader`]: one message stream over either kind of bag.
 
 pub mod reader;
