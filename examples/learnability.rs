@@ -4,6 +4,7 @@
 //! held-out poses. A diagnostic for the experiment, not a test.
 //!
 //! cargo run --release --example learnability -- [world] [model] [episodes]
+use radae_nav::checked::Validate;
 use radae_nav::experiment::config::ModelKind;
 use radae_nav::experiment::models::build;
 use radae_nav::experiment::probe::move_is_free;
@@ -44,11 +45,11 @@ fn main() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let mut learner: Box<dyn radae_nav::learn::Learner> = match std::env::var("LRATE") {
         Ok(v) => {
-            use radae_nav::learn::config::LearnerParams;
+            use radae_nav::learn::config::LearnerConfig;
             let mut p = match model {
-                ModelKind::Sdae => LearnerParams::sdae(3),
-                ModelKind::Lr => LearnerParams::lr(),
-                _ => LearnerParams::radae(3),
+                ModelKind::Sdae => LearnerConfig::sdae(3),
+                ModelKind::Lr => LearnerConfig::lr(),
+                _ => LearnerConfig::radae(3),
             };
             p.learning_rate = v.parse().unwrap();
             if let Ok(b) = std::env::var("POOL") {
@@ -58,7 +59,7 @@ fn main() {
                 p.max_layer = b.parse().unwrap();
             }
             Box::new(radae_nav::learn::model::Model::new(
-                p.with_seed(1).check().unwrap(),
+                p.with_seed(1).validate().unwrap(),
             ))
         }
         Err(_) => build(model, 3, 1, Default::default(), &Default::default())

@@ -19,6 +19,7 @@
 //! - [`scip`]: the Hokuyo SCIP 2.0 protocol and a device emulator.
 //! - [`camera`]: camera capture (OpenCV under feature `camera`), camera_info, diagnostics.
 //! - [`experiment`]: the paper's experiment (section 5), its table and figures.
+//! - [`checked`]: the one pattern of checked configurations ([`checked::Validate`]).
 //! - [`bag`]: recording ROS 2 topics to rosbag2 (MCAP) bags; reading those and ROS 1 bags.
 //!
 //! Everything here is pure: data in, data out. ROS, devices, the clock and the disk
@@ -29,6 +30,7 @@
 pub mod action;
 pub mod bag;
 pub mod camera;
+pub mod checked;
 pub mod experiment;
 pub mod fsutil;
 pub mod geometry;

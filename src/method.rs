@@ -10,7 +10,7 @@
 //! | selection | eq. 5 (least confident candidate) | the most confident candidate |
 //! | training | the paper's rates and lambda | the settings of [`Method::tuning`] (README, "Training settings") |
 
-use crate::learn::config::{LearnerParams, ModelKind};
+use crate::learn::config::{LearnerConfig, ModelKind};
 use crate::nav::select::SelectionMode;
 use crate::nav::{NavConfig, Supervision};
 use serde::{Deserialize, Serialize};
@@ -79,11 +79,11 @@ impl Method {
         kind: ModelKind,
         layers: usize,
         overrides: &Tuning,
-    ) -> LearnerParams {
+    ) -> LearnerConfig {
         let mut p = match kind {
-            ModelKind::Radae => LearnerParams::radae(layers),
-            ModelKind::Sdae => LearnerParams::sdae(layers),
-            ModelKind::Lr => LearnerParams::lr(),
+            ModelKind::Radae => LearnerConfig::radae(layers),
+            ModelKind::Sdae => LearnerConfig::sdae(layers),
+            ModelKind::Lr => LearnerConfig::lr(),
         };
         self.tuning(kind).apply(&mut p);
         overrides.apply(&mut p);
@@ -133,7 +133,7 @@ pub struct Tuning {
     pub learning_rate: Option<f32>,
     /// Weight of L_gen in the combined objective.
     pub lambda: Option<f32>,
-    /// Layer-wise denoising steps per new batch ([`LearnerParams::denoise_steps`]).
+    /// Layer-wise denoising steps per new batch ([`LearnerConfig::denoise_steps`]).
     pub denoise_steps: Option<usize>,
     /// V2 of eq. 4's size penalty (RA-DAE's controller).
     pub v2: Option<f64>,
@@ -142,7 +142,7 @@ pub struct Tuning {
 impl Tuning {
     /// Sets the given fields of `p`. LR has no hidden layers, so lambda, denoising and V2
     /// do not apply to it.
-    pub fn apply(&self, p: &mut LearnerParams) {
+    pub fn apply(&self, p: &mut LearnerConfig) {
         if let Some(v) = self.learning_rate {
             p.learning_rate = v;
         }
@@ -168,7 +168,7 @@ mod tests {
     #[test]
     fn presets_and_overrides() {
         let paper = Method::Paper.learner_params(ModelKind::Radae, 3, &Tuning::default());
-        assert_eq!(paper, LearnerParams::radae(3));
+        assert_eq!(paper, LearnerConfig::radae(3));
         assert_eq!(Method::Paper.nav(), NavConfig::default());
         let dense = Method::Dense.learner_params(ModelKind::Radae, 3, &Tuning::default());
         assert_eq!(dense.learning_rate, DENSE_RATE_RADAE);
@@ -191,7 +191,7 @@ mod tests {
         let lr = Method::Dense.learner_params(ModelKind::Lr, 3, &o);
         assert_eq!(
             (lr.learning_rate, lr.lambda),
-            (0.02, LearnerParams::lr().lambda)
+            (0.02, LearnerConfig::lr().lambda)
         );
         assert_eq!("dense".parse(), Ok(Method::Dense));
         assert!("best".parse::<Method>().is_err());

@@ -2,6 +2,7 @@
 
 use radae_nav::camera::info::url_to_path;
 use radae_nav::camera::{Backend, CameraConfig, CameraInfo, CameraInfoError, Source};
+use radae_nav::checked::Validate;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 

@@ -5,6 +5,7 @@ use radae_nav::camera::{
     validate_frame, CameraConfig, CameraDriver, DriverState, FrameError, FrameSource, Opener,
     RawFrame, ReadOutcome,
 };
+use radae_nav::checked::Validate;
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};

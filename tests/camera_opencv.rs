@@ -9,6 +9,7 @@ use opencv::core::Mat;
 use opencv::prelude::*;
 use radae_nav::camera::capture::mat_to_bgr8;
 use radae_nav::camera::{Backend, CameraConfig, CameraDriver, DriverState, Frame};
+use radae_nav::checked::Validate;
 use radae_nav::preprocess::{preprocess, PixelFormat};
 // The frames and the writers the camera_node tests use too: frame k is a pattern unique
 // to k with its index drawn in, written with imgcodecs or VideoWriter.

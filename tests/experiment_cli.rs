@@ -400,7 +400,7 @@ fn filters_draws_a_checkpoint_and_names_a_bad_one() {
     use radae_nav::learn::{checkpoint, model::Model};
     let dir = tempfile::tempdir().unwrap();
     let ckpt = dir.path().join("radae.ckpt");
-    checkpoint::save(&Model::radae(2, 4), &ckpt).unwrap();
+    checkpoint::save(&Model::radae(2, 4).unwrap(), &ckpt).unwrap();
     let out = dir.path().join("filters");
     let r = radae_nav(&[
         "filters",

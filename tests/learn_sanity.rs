@@ -2,7 +2,8 @@
 //! rule, and RA-DAE adapts its size and recovers from a change of distribution faster
 //! than a fixed SDAE of its starting size.
 
-use radae_nav::learn::config::{LearnerParams, ModelKind};
+use radae_nav::checked::Validate;
+use radae_nav::learn::config::{LearnerConfig, ModelKind};
 use radae_nav::learn::model::Model;
 use radae_nav::learn::Learner;
 use radae_nav::preprocess::{Observation, INPUT_DIM, INPUT_WIDTH};
@@ -88,16 +89,16 @@ fn heads_learn_left_is_safe_when_left_is_bright() {
     // With the paper's RA-DAE rate (0.01) three stacked sigmoid layers need about 300
     // episodes of this stream (measured: p_safe 0.90 / p_unsafe 0.04 at 300); the
     // 3-layer RA-DAE is checked at SDAE's rate (0.05) to keep the test short.
-    let mut radae3 = LearnerParams::radae(3);
+    let mut radae3 = LearnerConfig::radae(3);
     radae3.learning_rate = 0.05;
     for (name, params, episodes) in [
-        ("radae1", LearnerParams::radae(1), 60),
+        ("radae1", LearnerConfig::radae(1), 60),
         ("radae3@0.05", radae3, 60),
-        ("sdae1", LearnerParams::sdae(1), 40),
-        ("sdae3", LearnerParams::sdae(3), 40),
-        ("lr", LearnerParams::lr(), 40),
+        ("sdae1", LearnerConfig::sdae(1), 40),
+        ("sdae3", LearnerConfig::sdae(3), 40),
+        ("lr", LearnerConfig::lr(), 40),
     ] {
-        let mut model = Model::new(params.with_seed(5).check().unwrap());
+        let mut model = Model::new(params.with_seed(5).validate().unwrap());
         let mut rng = ChaCha8Rng::seed_from_u64(6);
         for _ in 0..episodes {
             episode(&mut model, halves, &mut rng);
@@ -140,13 +141,13 @@ fn radae_adapts_and_recovers_faster_than_fixed_sdae_after_a_switch() {
     // One SGD step per batch: with the default 5 both networks relearn this simple stream
     // within 6 episodes (measured: mean accuracy RA-DAE 0.907, fixed 0.940), so the test
     // compares them where the training budget is scarce, which is where growing matters.
-    let mut radae_params = LearnerParams::radae(1);
+    let mut radae_params = LearnerConfig::radae(1);
     radae_params.iterations = 1;
-    let radae_cfg = radae_params.with_seed(11).check().unwrap();
+    let radae_cfg = radae_params.with_seed(11).validate().unwrap();
     // The fixed network of RA-DAE's starting size, with RA-DAE's other settings.
     let mut sdae_params = radae_cfg.clone().into_params();
     sdae_params.kind = ModelKind::Sdae;
-    let sdae_cfg = sdae_params.check().unwrap();
+    let sdae_cfg = sdae_params.validate().unwrap();
 
     let mut results = Vec::new();
     for cfg in [radae_cfg, sdae_cfg] {

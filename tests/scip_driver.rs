@@ -1,6 +1,7 @@
 //! The Hokuyo driver against the emulator over a pty pair (and TCP): streaming at 40 Hz with
 //! no scan lost and ranges equal to the emulator's truth, and every injected fault handled.
 
+use radae_nav::checked::Validate;
 use radae_nav::scip::driver::{ConnectionState, Driver, DriverConfig, Scan};
 use radae_nav::scip::emulator::link::{PtyLink, Running, TcpLink};
 use radae_nav::scip::emulator::{EmulatorLog, Fault, FaultConfig, Model, RoomScene, SentScan};

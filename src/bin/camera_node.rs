@@ -29,6 +29,7 @@ use radae_nav::camera::{
     Backend, CameraConfig, CameraDriver, CameraInfo, DriverState, Frame, FrameStats,
     ValidCameraConfig, ENCODING,
 };
+use radae_nav::checked::Validate;
 use radae_nav::ros::msg::builtin_interfaces::Time;
 use radae_nav::ros::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use radae_nav::ros::msg::sensor_msgs;

@@ -23,6 +23,7 @@
 //! The driver runs on its own thread so diagnostics keep their period even while a
 //! reconnection blocks.
 
+use radae_nav::checked::Validate;
 use radae_nav::ros::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use radae_nav::ros::msg::sensor_msgs::LaserScan;
 use radae_nav::ros::{convert, run_node, Node, NodeFailure as Failure, Qos};

@@ -21,7 +21,7 @@
 //! next move: `paused`, `selection.mu1` and `selection.mu2` (eq. 5's thresholds; a pair with
 //! mu1 above mu2 or outside [0, 1] is refused). The others are read at start.
 
-use radae_nav::learn::config::ModelKind as LearnerKind;
+use radae_nav::checked::Validate;
 use radae_nav::learn::model::Model;
 use radae_nav::learn::{checkpoint, Adaptation, Learner, TrainReport};
 use radae_nav::method::{Method, Tuning};
@@ -70,7 +70,7 @@ fn adaptation(a: Option<Adaptation>) -> (&'static str, i32) {
 }
 
 /// A fresh learner of `kind` under `method`'s settings; a bad `layers` is an error naming
-/// the parameter, never a panic.
+/// the parameter (the learner's own check), never a panic.
 fn build_model(kind: &str, layers: usize, seed: u64, method: Method) -> Result<Model, RosError> {
     // The experiment's names, so `model` takes what `--models` takes.
     let k = kind
@@ -78,15 +78,10 @@ fn build_model(kind: &str, layers: usize, seed: u64, method: Method) -> Result<M
         .ok()
         .and_then(|m| m.learner())
         .ok_or_else(|| RosError::Config(format!("model `{kind}`: radae, sdae or lr")))?;
-    if k != LearnerKind::Lr && !(1..=6).contains(&layers) {
-        return Err(RosError::Config(format!(
-            "layers = {layers}: RA-DAE and SDAE need 1 to 6 hidden layers (the paper's: 1 or 3)"
-        )));
-    }
     let cfg = method
         .learner_params(k, layers, &Tuning::default())
         .with_seed(seed)
-        .check()
+        .validate()
         .map_err(|e| RosError::Config(format!("model parameters: {e}")))?;
     Ok(Model::new(cfg))
 }

@@ -1,6 +1,7 @@
 //! Camera parameters, named as cv_camera's where the meaning is the same, and validated once.
 
 use super::info::{CameraInfo, CameraInfoError};
+use crate::checked::Validate;
 use std::fmt;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -148,7 +149,7 @@ impl fmt::Display for Source {
     }
 }
 
-/// A [`CameraConfig`] that passed [`CameraConfig::validate`], with its source resolved.
+/// A [`CameraConfig`] that passed [`Validate::validate`], with its source resolved.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ValidCameraConfig {
     cfg: CameraConfig,
@@ -198,9 +199,12 @@ impl ValidCameraConfig {
     }
 }
 
-impl CameraConfig {
+impl Validate for CameraConfig {
+    type Valid = ValidCameraConfig;
+    type Error = ConfigError;
+
     /// Checks every parameter and resolves the source; the error names the parameter.
-    pub fn validate(self) -> Result<ValidCameraConfig, ConfigError> {
+    fn validate(self) -> Result<ValidCameraConfig, ConfigError> {
         let bad = |param, reason: &str| {
             Err(ConfigError {
                 param,

@@ -12,6 +12,7 @@
 //! A node's loop (with `CameraDriver::open_config(&cfg)` under feature `camera`):
 //!
 //! ```
+//! use radae_nav::checked::Validate;
 //! use radae_nav::camera::{CameraConfig, CameraDriver, FrameSource, Opener};
 //! use std::time::Duration;
 //!

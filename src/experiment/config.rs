@@ -1,5 +1,6 @@
 //! The experiment's settings, validated once before anything runs.
 
+use crate::checked::Validate;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;

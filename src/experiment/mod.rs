@@ -26,7 +26,7 @@ use std::path::Path;
 
 /// The hyperparameters each learner of `cfg` ran with (its method's and the overrides),
 /// for results.json: what "the preset's settings" were, in full.
-fn learner_settings(cfg: &ExperimentConfig) -> Vec<(String, crate::learn::config::LearnerParams)> {
+fn learner_settings(cfg: &ExperimentConfig) -> Vec<(String, crate::learn::config::LearnerConfig)> {
     cfg.models
         .iter()
         .filter_map(|m| {

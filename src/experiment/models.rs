@@ -2,6 +2,7 @@
 //! settings with `--method paper`).
 
 use super::config::ModelKind;
+use crate::checked::Validate;
 use crate::learn::model::Model;
 use crate::learn::Learner;
 use crate::method::{Method, Tuning};
@@ -22,7 +23,7 @@ pub fn build(
     let cfg = method
         .learner_params(learner, layers, overrides)
         .with_seed(seed)
-        .check()
+        .validate()
         .map_err(|e| format!("{kind}: {e}"))?;
     Ok(Some(Box::new(Model::new(cfg))))
 }

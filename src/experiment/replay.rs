@@ -17,6 +17,7 @@ use super::config::ModelKind;
 use super::results::{summarize, EpisodeRow, Results, RunResult};
 use crate::action::{Action, NUM_ACTIONS};
 use crate::bag::reader::{messages, BagMessage};
+use crate::checked::Validate;
 use crate::learn::{Adaptation, Labels, Learner};
 use crate::nav::episode::{EpisodeLoop, Next, STILL_FRAMES};
 use crate::nav::metrics::{bump_weight, windows, WINDOW};

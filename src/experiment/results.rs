@@ -219,7 +219,7 @@ pub struct Results {
     pub tuning: crate::method::Tuning,
     /// Every learner's hyperparameters as run (model name, parameters).
     #[serde(default)]
-    pub learners: Vec<(String, crate::learn::config::LearnerParams)>,
+    pub learners: Vec<(String, crate::learn::config::LearnerConfig)>,
     /// Every run.
     pub runs: Vec<RunResult>,
     /// Per model and depth.

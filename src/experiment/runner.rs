@@ -8,6 +8,7 @@ use super::recording::RunRecorder;
 use super::results::{EpisodeRow, RunResult};
 use crate::action::Action;
 use crate::bag::BagError;
+use crate::checked::Validate;
 use crate::learn::{Adaptation, Learner};
 use crate::method::{Method, Tuning};
 use crate::nav::episode::{EpisodeLoop, Next};

@@ -20,11 +20,12 @@
 //!   `fraction_of_peak` against one core's nominal peak for the instructions the step's
 //!   kernels use: `cpu MHz` x 32 f32 FLOP/cycle (two 8-lane AVX2 FMA units).
 
-use super::config::LearnerParams;
+use super::config::LearnerConfig;
 use super::model::Model;
 use super::network::Network;
 use super::Learner;
 use crate::action::Action;
+use crate::checked::Validate;
 use crate::preprocess::{Observation, INPUT_DIM};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -150,7 +151,7 @@ pub fn sgd_step_ms(steps: usize) -> (f64, f64) {
     let mut net = Network::new(INPUT_DIM, &[64, 48, 32], &mut rng);
     let imgs: Vec<Observation> = (0..5).map(|_| random_image(&mut rng)).collect();
     let mean = vec![0.5f32; INPUT_DIM];
-    let cfg = LearnerParams::radae(3);
+    let cfg = LearnerConfig::radae(3);
     let mut times = Vec::with_capacity(steps);
     let mut cpu = Vec::with_capacity(steps);
     for i in 0..steps + 20 {
@@ -223,23 +224,25 @@ pub fn run(opts: &BenchOptions) -> BenchReport {
     // `_1pass` entry is the same model with one step per batch, the cost of the bare
     // algorithm.
     let single_pass = {
-        let mut p = crate::learn::config::LearnerParams::radae(3);
+        let mut p = crate::learn::config::LearnerConfig::radae(3);
         p.iterations = 1;
-        Model::new(p.with_seed(1).check().expect("valid"))
+        Model::new(p.with_seed(1).validate().expect("valid"))
     };
     let dense = Model::new(
         crate::method::Method::Dense
             .learner_params(super::config::ModelKind::Radae, 3, &Default::default())
             .with_seed(1)
-            .check()
+            .validate()
             .expect("the dense preset is valid"),
     );
+    // The paper's depths, always within the layer bound.
+    let paper = |m: Result<Model, _>| m.expect("1 or 3 layers are valid");
     for (name, model, labels) in [
-        ("radae1", Model::radae(1, 1), false),
-        ("radae3", Model::radae(3, 1), false),
+        ("radae1", paper(Model::radae(1, 1)), false),
+        ("radae3", paper(Model::radae(3, 1)), false),
         ("radae3_1pass", single_pass, false),
         ("radae3_dense", dense, true),
-        ("sdae3", Model::sdae(3, 1), false),
+        ("sdae3", paper(Model::sdae(3, 1)), false),
         ("lr", Model::lr(1), false),
     ] {
         let (wall, cpu, s) = episode_ms(model, opts, labels);

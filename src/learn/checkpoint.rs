@@ -21,13 +21,14 @@
 //! old checkpoint or the new one, never a torn file. [`load`] rejects a foreign, truncated
 //! or corrupted file with a [`CheckpointError`], never a panic.
 
-use super::config::LearnerParams;
+use super::config::LearnerConfig;
 use super::controller::{LossTracker, QController};
 use super::model::Model;
 use super::network::{DaeLayer, Heads, Network};
 use super::pools::Pools;
 use super::Adaptation;
 use crate::action::NUM_ACTIONS;
+use crate::checked::Validate;
 use crate::preprocess::{MeanImage, INPUT_DIM};
 use nalgebra::{DMatrix, DVector};
 use rand::SeedableRng;
@@ -93,7 +94,7 @@ fn corrupt(msg: impl Into<String>) -> CheckpointError {
 /// The structured part of a checkpoint.
 #[derive(Serialize, Deserialize)]
 struct Meta {
-    params: LearnerParams,
+    params: LearnerConfig,
     initial_sizes: Vec<usize>,
     mean_count: u64,
     episodes: u64,
@@ -256,7 +257,7 @@ pub fn from_bytes(bytes: &[u8]) -> Result<Model, CheckpointError> {
         serde_json::from_slice(r.bytes("meta")?).map_err(|e| corrupt(format!("meta: {e}")))?;
     let cfg = meta
         .params
-        .check()
+        .validate()
         .map_err(|e| corrupt(format!("configuration: {e}")))?;
     let sums: Vec<f64> = r
         .take(INPUT_DIM * 8, "mean image")?
@@ -435,9 +436,13 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         // 8 episodes: past eta1 = 5, so RA-DAE's controllers hold pending decisions.
-        for (i, mut m) in [Model::radae(3, 1), Model::sdae(1, 2), Model::lr(3)]
-            .into_iter()
-            .enumerate()
+        for (i, mut m) in [
+            Model::radae(3, 1).unwrap(),
+            Model::sdae(1, 2).unwrap(),
+            Model::lr(3),
+        ]
+        .into_iter()
+        .enumerate()
         {
             trained(&mut m, 8, &mut rng);
             let path = dir.path().join(format!("m{i}.ckpt"));
@@ -520,7 +525,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("radae.ckpt");
         let mut rng = ChaCha8Rng::seed_from_u64(4);
-        let mut m = Model::radae(1, 5);
+        let mut m = Model::radae(1, 5).unwrap();
         trained(&mut m, 3, &mut rng);
         save(&m, &path).unwrap();
         let old = m.clone();

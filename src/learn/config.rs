@@ -1,4 +1,4 @@
-//! Hyperparameters of the three models, checked once into a [`LearnerConfig`] before any
+//! Hyperparameters of the three models, checked once into a [`ValidLearnerConfig`] before any
 //! training starts (the "params / checked params" pattern of linfa).
 //!
 //! Defaults are the paper's (section 5): batch 5, corruption 0.15, sigmoid units,
@@ -7,9 +7,14 @@
 //! Eq. 5's thresholds mu1, mu2 belong to the navigation loop ([`crate::nav::select`]).
 
 use super::controller::{ControllerConfig, ValidControllerConfig};
+use crate::checked::Validate;
 use serde::{Deserialize, Serialize};
 use std::ops::Deref;
 use thiserror::Error;
+
+/// The most hidden layers RA-DAE and SDAE take (the paper uses 1 or 3): a bound on the
+/// memory and time a `layers` setting can ask for.
+pub const MAX_LAYERS: usize = 6;
 
 /// Which of the paper's three models a configuration describes (section 5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -33,20 +38,21 @@ impl ModelKind {
     }
 }
 
-/// Unchecked hyperparameters. Build one with [`LearnerParams::radae`],
-/// [`LearnerParams::sdae`] or [`LearnerParams::lr`], adjust fields, then call
-/// [`LearnerParams::check`].
+/// Unchecked hyperparameters. Build one with [`LearnerConfig::radae`],
+/// [`LearnerConfig::sdae`] or [`LearnerConfig::lr`], adjust fields, then call
+/// [`Validate::validate`].
 ///
 /// ```
-/// use radae_nav::learn::config::LearnerParams;
-/// let cfg = LearnerParams::radae(3).check().unwrap();
+/// use radae_nav::checked::Validate;
+/// use radae_nav::learn::config::LearnerConfig;
+/// let cfg = LearnerConfig::radae(3).validate().unwrap();
 /// assert_eq!(cfg.hidden, vec![64, 48, 32]);
-/// let mut bad = LearnerParams::radae(1);
+/// let mut bad = LearnerConfig::radae(1);
 /// bad.learning_rate = -0.1;
-/// assert!(bad.check().is_err());
+/// assert!(bad.validate().is_err());
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct LearnerParams {
+pub struct LearnerConfig {
     /// The model these parameters are for.
     pub kind: ModelKind,
     /// Initial size of every hidden layer, bottom first (empty for LR).
@@ -110,9 +116,9 @@ pub struct LearnerParams {
     pub seed: u64,
 }
 
-impl LearnerParams {
+impl LearnerConfig {
     fn base(kind: ModelKind, hidden: Vec<usize>, learning_rate: f32) -> Self {
-        LearnerParams {
+        LearnerConfig {
             kind,
             hidden,
             learning_rate,
@@ -160,15 +166,20 @@ impl LearnerParams {
         self.seed = seed;
         self
     }
+}
+
+impl Validate for LearnerConfig {
+    type Valid = ValidLearnerConfig;
+    type Error = ConfigError;
 
     /// Validates every field; the error names the first offending one.
-    pub fn check(self) -> Result<LearnerConfig, ConfigError> {
+    fn validate(self) -> Result<ValidLearnerConfig, ConfigError> {
         use ConfigError::*;
+        if self.kind != ModelKind::Lr && !(1..=MAX_LAYERS).contains(&self.hidden.len()) {
+            return Err(Layers(self.hidden.len()));
+        }
         match self.kind {
             ModelKind::Lr if !self.hidden.is_empty() => return Err(LrHasHidden),
-            ModelKind::Radae | ModelKind::Sdae if self.hidden.is_empty() => {
-                return Err(NoHiddenLayer)
-            }
             _ => {}
         }
         if let Some(l) = self.hidden.iter().position(|&h| h == 0) {
@@ -230,7 +241,7 @@ impl LearnerParams {
             .clone()
             .validate()
             .map_err(|e| Controller(e.to_string()))?;
-        Ok(LearnerConfig(self, controller))
+        Ok(ValidLearnerConfig(self, controller))
     }
 }
 
@@ -246,20 +257,20 @@ fn sizes(base: &[usize], layers: usize) -> Vec<usize> {
     (0..layers).map(|i| base[i.min(base.len() - 1)]).collect()
 }
 
-/// Hyperparameters that passed [`LearnerParams::check`]; read them through `Deref`.
+/// Hyperparameters that passed [`Validate::validate`]; read them through `Deref`.
 #[derive(Debug, Clone, PartialEq)]
-pub struct LearnerConfig(LearnerParams, ValidControllerConfig);
+pub struct ValidLearnerConfig(LearnerConfig, ValidControllerConfig);
 
-impl Deref for LearnerConfig {
-    type Target = LearnerParams;
-    fn deref(&self) -> &LearnerParams {
+impl Deref for ValidLearnerConfig {
+    type Target = LearnerConfig;
+    fn deref(&self) -> &LearnerConfig {
         &self.0
     }
 }
 
-impl LearnerConfig {
+impl ValidLearnerConfig {
     /// The parameters, to adjust and check again.
-    pub fn into_params(self) -> LearnerParams {
+    pub fn into_params(self) -> LearnerConfig {
         self.0
     }
 
@@ -278,9 +289,9 @@ pub enum ConfigError {
     /// A hidden layer has no neurons.
     #[error("hidden layer {0} has size 0")]
     ZeroLayer(usize),
-    /// RA-DAE and SDAE need at least one hidden layer.
-    #[error("RA-DAE and SDAE need at least one hidden layer")]
-    NoHiddenLayer,
+    /// RA-DAE and SDAE take 1 to [`MAX_LAYERS`] hidden layers.
+    #[error("layers = {0}: RA-DAE and SDAE take 1 to {max} hidden layers (the paper's: 1 or 3)", max = MAX_LAYERS)]
+    Layers(usize),
     /// Logistic regression has no hidden layer.
     #[error("logistic regression takes no hidden layers")]
     LrHasHidden,
@@ -313,40 +324,59 @@ mod tests {
 
     #[test]
     fn presets_are_valid_and_paper_sized() {
-        assert_eq!(LearnerParams::radae(1).check().unwrap().hidden, vec![64]);
+        assert_eq!(LearnerConfig::radae(1).validate().unwrap().hidden, vec![64]);
         assert_eq!(
-            LearnerParams::sdae(3).check().unwrap().hidden,
+            LearnerConfig::sdae(3).validate().unwrap().hidden,
             vec![256, 196, 128]
         );
-        let lr = LearnerParams::lr().check().unwrap();
+        let lr = LearnerConfig::lr().validate().unwrap();
         assert!(lr.hidden.is_empty());
         assert_eq!(lr.learning_rate, 0.001);
     }
 
     #[test]
     fn invalid_configs_are_rejected_with_the_field_named() {
-        let mut p = LearnerParams::radae(3);
+        let mut p = LearnerConfig::radae(3);
         p.hidden[1] = 0;
-        assert_eq!(p.check(), Err(ConfigError::ZeroLayer(1)));
-        let mut p = LearnerParams::sdae(1);
+        assert_eq!(p.validate(), Err(ConfigError::ZeroLayer(1)));
+        let mut p = LearnerConfig::sdae(1);
         p.learning_rate = -0.05;
-        let e = p.check().unwrap_err();
+        let e = p.validate().unwrap_err();
         assert!(e.to_string().contains("learning_rate"), "{e}");
-        let mut p = LearnerParams::radae(1);
+        let mut p = LearnerConfig::radae(1);
         p.corruption = 1.5;
-        assert!(p.check().is_err());
-        let mut p = LearnerParams::radae(1);
+        assert!(p.validate().is_err());
+        let mut p = LearnerConfig::radae(1);
         p.batch_size = 0;
-        assert_eq!(p.check(), Err(ConfigError::ZeroSize("batch_size")));
-        let mut p = LearnerParams::lr();
+        assert_eq!(p.validate(), Err(ConfigError::ZeroSize("batch_size")));
+        let mut p = LearnerConfig::lr();
         p.hidden = vec![3];
-        assert_eq!(p.check(), Err(ConfigError::LrHasHidden));
-        let mut p = LearnerParams::radae(1);
+        assert_eq!(p.validate(), Err(ConfigError::LrHasHidden));
+        let mut p = LearnerConfig::radae(1);
         p.lambda = f32::NAN;
-        assert!(p.check().is_err());
-        let mut p = LearnerParams::radae(1);
+        assert!(p.validate().is_err());
+        let mut p = LearnerConfig::radae(1);
         p.controller.eta1 = 40;
-        let e = p.check().unwrap_err();
+        let e = p.validate().unwrap_err();
         assert!(e.to_string().contains("eta1"), "{e}");
+    }
+
+    #[test]
+    fn layers_outside_one_to_six_are_refused_by_name() {
+        for kind in [ModelKind::Radae, ModelKind::Sdae] {
+            for layers in [0, MAX_LAYERS + 1] {
+                let p = match kind {
+                    ModelKind::Sdae => LearnerConfig::sdae(layers),
+                    _ => LearnerConfig::radae(layers),
+                };
+                let e = p.validate().unwrap_err();
+                assert_eq!(e, ConfigError::Layers(layers));
+                assert!(
+                    e.to_string().starts_with(&format!("layers = {layers}:")),
+                    "{e}"
+                );
+            }
+            assert!(LearnerConfig::radae(MAX_LAYERS).validate().is_ok());
+        }
     }
 }

@@ -11,6 +11,7 @@
 //!
 //! Pure: the caller passes the random generator; no clock, no I/O.
 
+use crate::checked::Validate;
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -151,11 +152,14 @@ impl Default for ControllerConfig {
     }
 }
 
-impl ControllerConfig {
+impl Validate for ControllerConfig {
+    type Valid = ValidControllerConfig;
+    type Error = ConfigError;
+
     /// Checks every field: eta1 <= eta2, epsilon in [0, 1], alpha in (0, 1], gamma in
     /// [0, 1), m >= 1, U finite, V1 <= V2 (either may be infinite, disabling that side),
     /// penalty_scale finite and >= 0, and the GP settings.
-    pub fn validate(self) -> Result<ValidControllerConfig, ConfigError> {
+    fn validate(self) -> Result<ValidControllerConfig, ConfigError> {
         if self.eta1 > self.eta2 {
             return Err(invalid(
                 "eta1",
@@ -197,7 +201,7 @@ impl ControllerConfig {
     }
 }
 
-/// A [`ControllerConfig`] that passed [`ControllerConfig::validate`]; read its fields
+/// A [`ControllerConfig`] that passed [`Validate::validate`]; read its fields
 /// through `Deref`. Deserialising validates again.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "ControllerConfig", into = "ControllerConfig")]

@@ -5,7 +5,7 @@
 //! when that move was chosen, labelled by whether it ended without a bump; predict
 //! p_k = P(move k is safe | images) for every move.
 //!
-//! - [`config`]: hyperparameters, checked once ([`config::LearnerParams::check`]).
+//! - [`config`]: hyperparameters, checked once ([`config::LearnerConfig::check`]).
 //! - [`network`]: tied-weight sigmoid DAE layers and the K heads; L_gen, L_disc, the
 //!   combined objective, plain SGD; how mean subtraction meets cross-entropy.
 //! - [`adapt`]: Increment(Delta) and Merge(Delta) on a network whose layers change size.
@@ -21,7 +21,7 @@
 //! use radae_nav::learn::{checkpoint, model::Model, Learner};
 //! use radae_nav::preprocess::{Observation, INPUT_DIM};
 //! use radae_nav::Action;
-//! let mut m = Model::radae(3, 7);
+//! let mut m = Model::radae(3, 7).unwrap();
 //! let seen = vec![Observation::from_pixels(vec![90; INPUT_DIM]).unwrap(); 10];
 //! let report = m.train(Action::Left, &seen, false); // the move bumped: y = 0
 //! assert_eq!(report.adaptation, None); // warm-up (n <= eta1)

@@ -16,7 +16,7 @@
 //!    L_disc + lambda L_gen on head a; the losses of the first step feed the controller.
 //! 3. The batches enter B_r and, by eq. 6, B_ft.
 //! 4. The adaptation step, with a fixed budget of batches so an episode's cost is
-//!    bounded (the `*_batches` fields of [`LearnerParams`]):
+//!    bounded (the `*_batches` fields of [`LearnerConfig`]):
 //!    - n <= eta1 (warm-up, "train the network with B_r"): layer-wise greedy
 //!      pretraining, `pretrain_batches` batches of B_r per layer, bottom up.
 //!    - Pool: `pool_batches` combined steps on batches sampled from B_ft (from B_r
@@ -40,12 +40,13 @@
 //! the next episode, after that episode's batches have been trained: the reward sees the
 //! change of L_c the adaptation caused.
 
-use super::config::{LearnerConfig, LearnerParams, ModelKind};
+use super::config::{ConfigError, LearnerConfig, ModelKind, ValidLearnerConfig};
 use super::controller::{AdaptAction, LossTracker, QController, State};
 use super::network::{Network, StepLoss};
 use super::pools::{PoolBatch, Pools};
 use super::{Adaptation, Labels, Learner, TrainReport};
 use crate::action::NUM_ACTIONS;
+use crate::checked::Validate;
 use crate::preprocess::{MeanImage, Observation, INPUT_DIM};
 use nalgebra::DMatrix;
 use rand::SeedableRng;
@@ -60,7 +61,7 @@ use std::sync::Arc;
 /// use radae_nav::learn::{Learner, model::Model};
 /// use radae_nav::preprocess::{Observation, INPUT_DIM};
 /// use radae_nav::Action;
-/// let mut m = Model::radae(1, 42);
+/// let mut m = Model::radae(1, 42).unwrap();
 /// let img = Observation::from_pixels(vec![128; INPUT_DIM]).unwrap();
 /// let report = m.train(Action::Straight, &vec![img.clone(); 10], true);
 /// assert!(report.l_disc > 0.0);
@@ -70,7 +71,7 @@ use std::sync::Arc;
 /// ```
 #[derive(Debug, Clone)]
 pub struct Model {
-    pub(crate) cfg: LearnerConfig,
+    pub(crate) cfg: ValidLearnerConfig,
     pub(crate) net: Network,
     pub(crate) initial_sizes: Vec<usize>,
     pub(crate) mean: MeanImage,
@@ -104,7 +105,7 @@ impl PartialEq for Model {
 
 /// Per-layer controller settings for the round-robin sharing described in the module
 /// docs: no own warm-up, seeding spread over the layers.
-fn layer_controller_config(cfg: &LearnerConfig) -> super::controller::ValidControllerConfig {
+fn layer_controller_config(cfg: &ValidLearnerConfig) -> super::controller::ValidControllerConfig {
     let j = cfg.hidden.len().max(1) as u64;
     let mut c = cfg.controller.clone();
     let seeding = c.eta2 - c.eta1;
@@ -115,7 +116,7 @@ fn layer_controller_config(cfg: &LearnerConfig) -> super::controller::ValidContr
 
 impl Model {
     /// A fresh model of the kind and sizes `cfg` describes, seeded with `cfg.seed`.
-    pub fn new(cfg: LearnerConfig) -> Self {
+    pub fn new(cfg: ValidLearnerConfig) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         let net = Network::new(INPUT_DIM, &cfg.hidden, &mut rng);
         let pools = (cfg.kind != ModelKind::Lr).then(|| Pools::new(cfg.tau));
@@ -147,37 +148,34 @@ impl Model {
     }
 
     /// RA-DAE with the paper's settings, 1 (64) or 3 (64/48/32) hidden layers.
-    pub fn radae(layers: usize, seed: u64) -> Self {
-        Self::new(
-            LearnerParams::radae(layers)
-                .with_seed(seed)
-                .check()
-                .expect("paper's settings"),
-        )
+    /// A `layers` outside 1 to [`super::config::MAX_LAYERS`] is an error naming it.
+    pub fn radae(layers: usize, seed: u64) -> Result<Self, ConfigError> {
+        Ok(Self::new(
+            LearnerConfig::radae(layers).with_seed(seed).validate()?,
+        ))
     }
 
     /// SDAE with the paper's settings, 1 (256) or 3 (256/196/128) hidden layers.
-    pub fn sdae(layers: usize, seed: u64) -> Self {
-        Self::new(
-            LearnerParams::sdae(layers)
-                .with_seed(seed)
-                .check()
-                .expect("paper's settings"),
-        )
+    /// A `layers` outside 1 to [`super::config::MAX_LAYERS`] is an error naming it.
+    pub fn sdae(layers: usize, seed: u64) -> Result<Self, ConfigError> {
+        Ok(Self::new(
+            LearnerConfig::sdae(layers).with_seed(seed).validate()?,
+        ))
     }
 
     /// Logistic regression with the paper's settings.
     pub fn lr(seed: u64) -> Self {
+        // Nothing in the preset is the caller's to set wrong.
         Self::new(
-            LearnerParams::lr()
+            LearnerConfig::lr()
                 .with_seed(seed)
-                .check()
-                .expect("paper's settings"),
+                .validate()
+                .expect("the paper's LR settings are valid"),
         )
     }
 
     /// The configuration.
-    pub fn config(&self) -> &LearnerConfig {
+    pub fn config(&self) -> &ValidLearnerConfig {
         &self.cfg
     }
 
@@ -255,7 +253,7 @@ impl Model {
     }
 
     /// `denoise_steps` layer-wise denoising steps per hidden layer, bottom up, on each of
-    /// `batches` (the episode's new data; [`LearnerParams::denoise_steps`]).
+    /// `batches` (the episode's new data; [`LearnerConfig::denoise_steps`]).
     fn denoise(&mut self, batches: &[PoolBatch]) {
         for b in batches {
             let imgs: Vec<&Observation> = b.images.iter().map(|a| a.as_ref()).collect();
@@ -391,7 +389,7 @@ impl Model {
 }
 
 /// One combined-objective step on a stored batch (every labelled head).
-fn sgd(net: &mut Network, mean: &[f32], cfg: &LearnerConfig, batch: &PoolBatch) -> StepLoss {
+fn sgd(net: &mut Network, mean: &[f32], cfg: &ValidLearnerConfig, batch: &PoolBatch) -> StepLoss {
     net.combined_step(
         mean,
         batch.images.iter().map(|a| a.as_ref()),
@@ -492,7 +490,7 @@ impl Learner for Model {
 mod tests {
     use super::*;
     use crate::action::Action;
-    use crate::learn::config::LearnerParams;
+    use crate::learn::config::LearnerConfig;
     use rand::Rng;
 
     fn stream(seed: u64, n: usize) -> Vec<(Action, Vec<Observation>, bool)> {
@@ -525,7 +523,7 @@ mod tests {
     fn seeded_models_are_reproducible() {
         let data = stream(1, 9);
         let run = |seed| {
-            let mut m = Model::radae(3, seed);
+            let mut m = Model::radae(3, seed).unwrap();
             let reports: Vec<TrainReport> =
                 data.iter().map(|(a, i, s)| m.train(*a, i, *s)).collect();
             (m, reports)
@@ -559,9 +557,9 @@ mod tests {
     #[test]
     fn adaptations_resize_layers_within_bounds() {
         // Merge whatever the similarity, so that every Merge removes Delta neurons.
-        let mut p = LearnerParams::radae(3);
+        let mut p = LearnerConfig::radae(3);
         p.merge_similarity = -1.0;
-        let mut m = Model::new(p.with_seed(2).check().unwrap());
+        let mut m = Model::new(p.with_seed(2).validate().unwrap());
         for (a, i, s) in stream(2, 6) {
             m.train(a, &i, s);
         }
@@ -596,7 +594,7 @@ mod tests {
     #[test]
     fn merge_keeps_distinct_neurons_at_the_default_threshold() {
         // Fresh random rows in 7424 dimensions are nearly orthogonal: nothing reaches 0.4.
-        let mut m = Model::radae(3, 4);
+        let mut m = Model::radae(3, 4).unwrap();
         for (a, i, s) in stream(4, 6) {
             m.train(a, &i, s);
         }

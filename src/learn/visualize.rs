@@ -191,7 +191,7 @@ pub fn filter_path(dir: &Path, l: usize) -> PathBuf {
 /// use radae_nav::learn::{model::Model, visualize};
 /// let dir = tempfile::tempdir().unwrap();
 /// let opts = visualize::FilterOptions { per_layer: 2, iterations: 3, ..Default::default() };
-/// let paths = visualize::write_filters(Model::radae(1, 0).network(), dir.path(), &opts).unwrap();
+/// let paths = visualize::write_filters(Model::radae(1, 0).unwrap().network(), dir.path(), &opts).unwrap();
 /// assert_eq!(paths, [dir.path().join("filters_layer1.png")]);
 /// ```
 pub fn write_filters(

@@ -4,6 +4,7 @@
 //! radae/move_status) both drive it, so the two cannot drift apart.
 //!
 //! ```
+//! use radae_nav::checked::Validate;
 //! use radae_nav::nav::episode::{EpisodeLoop, Next, STILL_FRAMES};
 //! use radae_nav::nav::{NavConfig, Navigator};
 //! use radae_nav::preprocess::{Observation, INPUT_DIM};
@@ -245,6 +246,7 @@ impl EpisodeLoop {
 mod tests {
     use super::*;
     use crate::action::Action;
+    use crate::checked::Validate;
     use crate::nav::NavConfig;
     use crate::preprocess::INPUT_DIM;
 

@@ -6,4 +6,6 @@ pub mod metrics;
 pub mod navigator;
 pub mod select;
 
-pub use navigator::{Choice, Decision, EpisodeRecord, NavConfig, Navigator, Supervision};
+pub use navigator::{
+    Choice, Decision, EpisodeRecord, NavConfig, NavConfigError, Navigator, Supervision,
+};

@@ -5,6 +5,7 @@ use super::select::{
     ActionSelector, SelectionConfig, SelectionConfigError, SelectionMode, SelectionRule,
 };
 use crate::action::{Action, NUM_ACTIONS};
+use crate::checked::Validate;
 use crate::learn::{Labels, Learner, TrainReport};
 use crate::preprocess::Observation;
 use rand::SeedableRng;
@@ -83,13 +84,30 @@ impl Default for NavConfig {
     }
 }
 
-impl NavConfig {
-    /// Validates the settings.
-    pub fn validate(self) -> Result<ValidNavConfig, SelectionConfigError> {
+/// Why a [`NavConfig`] was refused.
+#[derive(Debug, PartialEq, thiserror::Error)]
+pub enum NavConfigError {
+    /// A decision needs at least one image.
+    #[error("batch_size = 0: a decision needs at least 1 image")]
+    ZeroBatch,
+    /// Eq. 5's thresholds were refused.
+    #[error(transparent)]
+    Selection(#[from] SelectionConfigError),
+}
+
+impl Validate for NavConfig {
+    type Valid = ValidNavConfig;
+    type Error = NavConfigError;
+
+    /// Validates the settings: eq. 5's thresholds, and a batch of at least one image.
+    fn validate(self) -> Result<ValidNavConfig, NavConfigError> {
+        if self.batch_size == 0 {
+            return Err(NavConfigError::ZeroBatch);
+        }
         let selector = self.selection.validate()?;
         Ok(ValidNavConfig {
             selector,
-            batch_size: self.batch_size.max(1),
+            batch_size: self.batch_size,
             trap_bumps: self.trap_bumps,
             selection_mode: self.selection_mode,
             supervision: self.supervision,
@@ -98,7 +116,7 @@ impl NavConfig {
     }
 }
 
-/// A [`NavConfig`] that passed validation.
+/// A [`NavConfig`] that passed [`Validate::validate`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ValidNavConfig {
     selector: ActionSelector,
@@ -460,6 +478,36 @@ mod tests {
 
     fn obs(v: u8) -> Observation {
         Observation::from_pixels(vec![v; INPUT_DIM]).unwrap()
+    }
+
+    #[test]
+    fn bad_settings_are_refused_by_name() {
+        // A batch of 0 used to become 1 silently.
+        let e = NavConfig {
+            batch_size: 0,
+            ..NavConfig::default()
+        }
+        .validate()
+        .unwrap_err();
+        assert_eq!(e, NavConfigError::ZeroBatch);
+        assert!(e.to_string().starts_with("batch_size = 0"), "{e}");
+        let mut c = NavConfig::default();
+        (c.selection.mu1, c.selection.mu2) = (0.9, 0.5);
+        let e = c.validate().unwrap_err();
+        assert!(matches!(e, NavConfigError::Selection(_)), "{e:?}");
+        assert_eq!(e.to_string(), "mu1 = 0.9 must not exceed mu2 = 0.5");
+        let mut c = NavConfig::default();
+        c.selection.mu2 = 1.5;
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .starts_with("mu2 = 1.5"));
+        let c = NavConfig {
+            batch_size: 1,
+            ..NavConfig::default()
+        };
+        assert_eq!(Navigator::new(c.validate().unwrap(), 1).batch_size(), 1);
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! it; ALGORITHM.md section 5).
 
 use crate::action::{Action, NUM_ACTIONS};
+use crate::checked::Validate;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -104,9 +105,12 @@ impl std::str::FromStr for SelectionMode {
     }
 }
 
-impl SelectionConfig {
-    /// Validates the thresholds.
-    pub fn validate(self) -> Result<ActionSelector, SelectionConfigError> {
+impl Validate for SelectionConfig {
+    type Valid = ActionSelector;
+    type Error = SelectionConfigError;
+
+    /// Validates the thresholds: both in [0, 1], mu1 not above mu2.
+    fn validate(self) -> Result<ActionSelector, SelectionConfigError> {
         for (name, value) in [("mu1", self.mu1), ("mu2", self.mu2)] {
             if !(0.0..=1.0).contains(&value) {
                 return Err(SelectionConfigError::NotAProbability { name, value });
@@ -131,6 +135,7 @@ impl ActionSelector {
     /// Eq. 5: the next move given p_k for every move.
     ///
     /// ```
+    /// use radae_nav::checked::Validate;
     /// use radae_nav::nav::select::{SelectionConfig, SelectionRule};
     /// use radae_nav::Action;
     /// use rand::SeedableRng;
@@ -158,6 +163,7 @@ impl ActionSelector {
     /// uniformly when no move is above mu1.
     ///
     /// ```
+    /// use radae_nav::checked::Validate;
     /// use radae_nav::nav::select::{SelectionConfig, SelectionMode, SelectionRule};
     /// use radae_nav::Action;
     /// use rand::SeedableRng;

@@ -274,6 +274,7 @@ pub fn ground_truth_diagnostics(node: &str, stamp: Time, truth: &GroundTruth) ->
 mod tests {
     use super::*;
     use crate::action::Action;
+    use crate::checked::Validate;
     use crate::geometry::Pose2D;
     use crate::safety::BumpEvent as Bump;
 

@@ -16,6 +16,7 @@ use super::command::{Command, ScanRange};
 use super::decoder::{Decoder, Reply, ScanFrame, Status};
 use super::params::{DeviceIdentity, SensorParams};
 use super::transport::{Connector, SerialConnector, TcpConnector, Transport};
+use crate::checked::Validate;
 use crate::sensors::LaserScan;
 use std::collections::VecDeque;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -87,20 +88,23 @@ pub enum ConfigError {
     Invalid(&'static str, String),
 }
 
-/// A [`DriverConfig`] that passed [`DriverConfig::validate`].
+/// A [`DriverConfig`] that passed [`Validate::validate`].
 #[derive(Debug, Clone, PartialEq)]
-pub struct ValidConfig(DriverConfig);
+pub struct ValidDriverConfig(DriverConfig);
 
-impl std::ops::Deref for ValidConfig {
+impl std::ops::Deref for ValidDriverConfig {
     type Target = DriverConfig;
     fn deref(&self) -> &DriverConfig {
         &self.0
     }
 }
 
-impl DriverConfig {
+impl Validate for DriverConfig {
+    type Valid = ValidDriverConfig;
+    type Error = ConfigError;
+
     /// Check every parameter (spec, "MD/MS command": skip 0..=9, cluster 0..=99).
-    pub fn validate(self) -> Result<ValidConfig, ConfigError> {
+    fn validate(self) -> Result<ValidDriverConfig, ConfigError> {
         let bad = |k, m: &str| Err(ConfigError::Invalid(k, m.to_string()));
         if self.ip_address.is_empty() && self.serial_port.is_empty() {
             return bad("serial_port", "empty, and no ip_address");
@@ -137,11 +141,11 @@ impl DriverConfig {
                 "must be > 0 and <= reconnect_backoff_max",
             );
         }
-        Ok(ValidConfig(self))
+        Ok(ValidDriverConfig(self))
     }
 }
 
-impl ValidConfig {
+impl ValidDriverConfig {
     /// The connector the configuration names: TCP when `ip_address` is set, else serial.
     pub fn connector(&self) -> Box<dyn Connector> {
         if self.ip_address.is_empty() {
@@ -268,7 +272,7 @@ struct Connection {
 
 /// The driver (see the module documentation).
 pub struct Driver {
-    cfg: ValidConfig,
+    cfg: ValidDriverConfig,
     connector: Box<dyn Connector>,
     conn: Option<Connection>,
     diag: Diagnostics,
@@ -289,13 +293,13 @@ fn host_now() -> f64 {
 impl Driver {
     /// A driver on the link its configuration names. Nothing is opened until
     /// [`Driver::next_scan`].
-    pub fn new(cfg: ValidConfig) -> Self {
+    pub fn new(cfg: ValidDriverConfig) -> Self {
         let c = cfg.connector();
         Self::with_connector(cfg, c)
     }
 
     /// A driver over any [`Connector`] (tests, other links).
-    pub fn with_connector(cfg: ValidConfig, connector: Box<dyn Connector>) -> Self {
+    pub fn with_connector(cfg: ValidDriverConfig, connector: Box<dyn Connector>) -> Self {
         let diag = Diagnostics {
             state: ConnectionState::Disconnected,
             link: connector.describe(),

@@ -27,6 +27,6 @@ pub mod transport;
 
 pub use command::{Command, ScanEncoding, ScanRange};
 pub use decoder::{Decoder, FrameError, Reply, ScanFrame, Status};
-pub use driver::{ConnectionState, Diagnostics, Driver, DriverConfig, Scan, ValidConfig};
+pub use driver::{ConnectionState, Diagnostics, Driver, DriverConfig, Scan, ValidDriverConfig};
 pub use emulator::{Emulator, Model, RangeSource, RoomScene};
 pub use params::{DeviceIdentity, SensorParams};
