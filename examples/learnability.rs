@@ -5,7 +5,7 @@
 //!
 //! cargo run --release --example learnability -- [world] [model] [episodes]
 use radae_nav::checked::Validate;
-use radae_nav::experiment::config::ModelKind;
+use radae_nav::experiment::config::Policy;
 use radae_nav::experiment::models::build;
 use radae_nav::experiment::probe::move_is_free;
 use radae_nav::geometry::Pose2D;
@@ -36,10 +36,10 @@ fn sample(sim: &mut Simulator, rng: &mut impl Rng) -> Vec<radae_nav::preprocess:
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let world = args.get(1).map(|s| s.as_str()).unwrap_or("indoor");
-    let model: ModelKind = args
+    let model: Policy = args
         .get(2)
         .map(|s| s.parse().unwrap())
-        .unwrap_or(ModelKind::Radae);
+        .unwrap_or(Policy::Radae);
     let episodes: usize = args.get(3).map(|s| s.parse().unwrap()).unwrap_or(500);
     let mut sim = Simulator::load(world, 0, 1).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
@@ -47,8 +47,8 @@ fn main() {
         Ok(v) => {
             use radae_nav::learn::config::LearnerConfig;
             let mut p = match model {
-                ModelKind::Sdae => LearnerConfig::sdae(3),
-                ModelKind::Lr => LearnerConfig::lr(),
+                Policy::Sdae => LearnerConfig::sdae(3),
+                Policy::Lr => LearnerConfig::lr(),
                 _ => LearnerConfig::radae(3),
             };
             p.learning_rate = v.parse().unwrap();

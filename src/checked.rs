@@ -10,12 +10,12 @@
 //!
 //! | settings | checked form | error |
 //! |---|---|---|
-//! | [`LearnerConfig`] | [`ValidLearnerConfig`] | [`crate::learn::config::ConfigError`] |
-//! | [`ControllerConfig`] | [`ValidControllerConfig`] | [`crate::learn::controller::ConfigError`] |
+//! | [`LearnerConfig`] | [`ValidLearnerConfig`] | [`crate::learn::config::LearnerConfigError`] |
+//! | [`ControllerConfig`] | [`ValidControllerConfig`] | [`crate::learn::controller::ControllerConfigError`] |
 //! | [`SelectionConfig`] | [`ActionSelector`] | [`crate::nav::select::SelectionConfigError`] |
 //! | [`NavConfig`] | [`ValidNavConfig`] | [`crate::nav::NavConfigError`] |
-//! | [`CameraConfig`] | [`ValidCameraConfig`] | [`crate::camera::config::ConfigError`] |
-//! | [`DriverConfig`] | [`ValidDriverConfig`] | [`crate::scip::driver::ConfigError`] |
+//! | [`CameraConfig`] | [`ValidCameraConfig`] | [`crate::camera::config::CameraConfigError`] |
+//! | [`DriverConfig`] | [`ValidDriverConfig`] | [`crate::scip::driver::DriverConfigError`] |
 //! | [`SafetyConfig`] | [`crate::safety::ValidatedConfig`] | [`crate::safety::ConfigError`] |
 //!
 //! [`LearnerConfig`]: crate::learn::config::LearnerConfig

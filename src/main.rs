@@ -130,7 +130,7 @@ fn replay(a: ReplayArgs) -> Result<(), String> {
     let model = a
         .model
         .parse()
-        .map_err(|e: radae_nav::experiment::config::ConfigError| e.to_string())?;
+        .map_err(|e: radae_nav::experiment::config::ExperimentConfigError| e.to_string())?;
     let opts = radae_nav::experiment::replay::ReplayOptions {
         model,
         layers: a.layers,
@@ -281,7 +281,7 @@ fn experiment(a: ExperimentArgs) -> Result<(), String> {
         Some(r) => {
             let mut r: radae_nav::experiment::config::RecordRun =
                 r.parse()
-                    .map_err(|e: radae_nav::experiment::config::ConfigError| {
+                    .map_err(|e: radae_nav::experiment::config::ExperimentConfigError| {
                         format!("--record {r}: {e}")
                     })?;
             r.episodes = a.record_episodes;

@@ -2,7 +2,7 @@
 //! camera, lost camera, dropped and short frames, error limit, playback end, rate.
 
 use radae_nav::camera::{
-    validate_frame, CameraConfig, CameraDriver, DriverState, FrameError, FrameSource, Opener,
+    validate_frame, CameraConfig, CameraDriver, CameraFrameError, DriverState, FrameSource, Opener,
     RawFrame, ReadOutcome,
 };
 use radae_nav::checked::Validate;
@@ -270,7 +270,7 @@ fn padded_rows_are_packed_and_checked() {
     assert!(
         matches!(
             e,
-            FrameError::Short {
+            CameraFrameError::Short {
                 expected: 22,
                 got: 21,
                 ..

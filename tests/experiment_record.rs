@@ -7,7 +7,7 @@
 
 mod ros_support;
 
-use radae_nav::experiment::config::{ExperimentConfig, ModelKind};
+use radae_nav::experiment::config::{ExperimentConfig, Policy};
 use radae_nav::experiment::replay::{replay, ReplayOptions};
 use radae_nav::experiment::results::RunResult;
 use radae_nav::ros::msg::radae_nav::{
@@ -64,7 +64,7 @@ fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("exp");
     let cfg = ExperimentConfig {
-        models: vec![ModelKind::Radae, ModelKind::Random],
+        models: vec![Policy::Radae, Policy::Random],
         episodes: EPISODES,
         seeds: vec![2],
         jobs: 2,
@@ -84,7 +84,7 @@ fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
 
     // Replayed with the same learner and seed: the same decisions' probabilities.
     let opts = ReplayOptions {
-        model: ModelKind::Radae,
+        model: Policy::Radae,
         layers: 3,
         seed: 2,
         ..Default::default()
@@ -315,7 +315,7 @@ fn a_dense_run_replays_from_its_recorded_labels() {
     let out = dir.path().join("exp");
     let method = radae_nav::method::Method::Dense;
     let cfg = ExperimentConfig {
-        models: vec![ModelKind::Radae],
+        models: vec![Policy::Radae],
         episodes: EPISODES,
         seeds: vec![3],
         jobs: 1,
@@ -333,7 +333,7 @@ fn a_dense_run_replays_from_its_recorded_labels() {
     );
     let bag = out.join("bag_radae_seed3");
     let opts = ReplayOptions {
-        model: ModelKind::Radae,
+        model: Policy::Radae,
         layers: 3,
         seed: 3,
         method,

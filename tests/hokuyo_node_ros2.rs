@@ -16,7 +16,7 @@
 mod ros_support;
 
 use radae_nav::scip::emulator::link::{Running, TcpLink};
-use radae_nav::scip::emulator::{Emulator, EmulatorLog, Model, RoomScene};
+use radae_nav::scip::emulator::{DeviceModel, Emulator, EmulatorLog, RoomScene};
 use ros_support::*;
 use serde_json::Value;
 use std::fs::File;
@@ -39,7 +39,7 @@ fn ros2_hokuyo_node_scans_equal_emulator_truth() {
 /// The emulator on `addr`, with the log of what it sent.
 fn emulator(addr: SocketAddr) -> (Running, Arc<Mutex<EmulatorLog>>) {
     let link = TcpLink::bind(addr).expect("bind the emulator's port");
-    let emu = Emulator::new(Model::utm_30lx(), RoomScene::default());
+    let emu = Emulator::new(DeviceModel::utm_30lx(), RoomScene::default());
     let log = emu.log();
     (Running::spawn(emu, link, 0.0), log)
 }
@@ -66,7 +66,7 @@ fn stamp(h: &Value) -> f64 {
 /// intensities bit for bit), searching forward from the previous match: scans must come in
 /// the order sent. Panics on a scan the emulator never sent.
 fn match_truth(scans: &[&Value], log: &EmulatorLog) -> Vec<usize> {
-    let p = Model::utm_30lx().params;
+    let p = DeviceModel::utm_30lx().params;
     let mut next = 0;
     let mut found = Vec::new();
     for (i, s) in scans.iter().enumerate() {

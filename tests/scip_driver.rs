@@ -4,7 +4,9 @@
 use radae_nav::checked::Validate;
 use radae_nav::scip::driver::{ConnectionState, Driver, DriverConfig, Scan};
 use radae_nav::scip::emulator::link::{PtyLink, Running, TcpLink};
-use radae_nav::scip::emulator::{EmulatorLog, Fault, FaultConfig, Model, RoomScene, SentScan};
+use radae_nav::scip::emulator::{
+    DeviceModel, EmulatorLog, Fault, FaultConfig, RoomScene, SentScan,
+};
 use radae_nav::scip::Emulator;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -13,17 +15,22 @@ use std::time::{Duration, Instant};
 struct Rig {
     driver: Driver,
     log: Arc<Mutex<EmulatorLog>>,
-    model: Model,
+    model: DeviceModel,
     _emu: Running,
     _dir: tempfile::TempDir,
 }
 
-fn pty_rig(model: Model, faults: FaultConfig, cfg: DriverConfig) -> Rig {
+fn pty_rig(model: DeviceModel, faults: FaultConfig, cfg: DriverConfig) -> Rig {
     pty_rig_drift(model, faults, cfg, 0.0)
 }
 
 /// `drift_ppm`: the emulated device's clock runs this much fast.
-fn pty_rig_drift(model: Model, faults: FaultConfig, cfg: DriverConfig, drift_ppm: f64) -> Rig {
+fn pty_rig_drift(
+    model: DeviceModel,
+    faults: FaultConfig,
+    cfg: DriverConfig,
+    drift_ppm: f64,
+) -> Rig {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("hokuyo");
     let link = PtyLink::new(&path).unwrap();
@@ -45,7 +52,7 @@ fn pty_rig_drift(model: Model, faults: FaultConfig, cfg: DriverConfig, drift_ppm
     }
 }
 
-fn tcp_rig(model: Model, faults: FaultConfig, cfg: DriverConfig) -> Rig {
+fn tcp_rig(model: DeviceModel, faults: FaultConfig, cfg: DriverConfig) -> Rig {
     let link = TcpLink::bind("127.0.0.1:0".parse().unwrap()).unwrap();
     let addr = link.local_addr();
     let emu = Emulator::new(model.clone(), RoomScene::default()).with_faults(faults);
@@ -128,7 +135,7 @@ fn assert_consecutive(scans: &[(Instant, Scan)], period_ms: u32) {
 fn streaming_no_loss(secs: f64) {
     // The device clock runs 100 ppm fast: 100 us per second, 6 ms over the long run.
     let mut rig = pty_rig_drift(
-        Model::utm_30lx(),
+        DeviceModel::utm_30lx(),
         FaultConfig::default(),
         DriverConfig::default(),
         100.0,
@@ -215,7 +222,7 @@ fn urg_04lx_with_intensity_falls_back_skip_and_cluster() {
         angle_max: 1.0,
         ..DriverConfig::default()
     };
-    let mut rig = pty_rig(Model::urg_04lx(), FaultConfig::default(), cfg);
+    let mut rig = pty_rig(DeviceModel::urg_04lx(), FaultConfig::default(), cfg);
     let scans = collect(&mut rig, 1.5);
     assert_truth(&rig, &scans);
     // 10 Hz, every other scan sent: 200 ms between timestamps.
@@ -240,7 +247,7 @@ fn utm_intensity_over_tcp() {
         calibrate_time: true,
         ..DriverConfig::default()
     };
-    let mut rig = tcp_rig(Model::utm_30lx(), FaultConfig::default(), cfg);
+    let mut rig = tcp_rig(DeviceModel::utm_30lx(), FaultConfig::default(), cfg);
     let scans = collect(&mut rig, 1.0);
     assert_truth(&rig, &scans);
     assert_consecutive(&scans, 25);
@@ -269,7 +276,7 @@ fn corrupted_frames_are_dropped_and_counted() {
         error_limit: 50,
         ..DriverConfig::default()
     };
-    let mut rig = pty_rig(Model::utm_30lx(), faults, cfg);
+    let mut rig = pty_rig(DeviceModel::utm_30lx(), faults, cfg);
     let scans = collect(&mut rig, 4.0);
     let by_ts = assert_truth(&rig, &scans);
     let got: std::collections::HashSet<u32> =
@@ -327,7 +334,7 @@ fn error_limit_reconnects() {
         schedule,
         ..FaultConfig::default()
     };
-    let mut rig = pty_rig(Model::utm_30lx(), faults, DriverConfig::default());
+    let mut rig = pty_rig(DeviceModel::utm_30lx(), faults, DriverConfig::default());
     let scans = collect(&mut rig, 3.5);
     assert_truth(&rig, &scans);
     let d = rig.driver.diagnostics();
@@ -346,7 +353,7 @@ fn short_stall_is_ridden_out_long_stall_reconnects() {
         ],
         ..FaultConfig::default()
     };
-    let mut rig = pty_rig(Model::utm_30lx(), faults, DriverConfig::default());
+    let mut rig = pty_rig(DeviceModel::utm_30lx(), faults, DriverConfig::default());
     let scans = collect(&mut rig, 7.0);
     assert_truth(&rig, &scans);
     let d = rig.driver.diagnostics().clone();
@@ -396,7 +403,11 @@ fn pty_unplug_reconnects_within_2s_of_return() {
         schedule: vec![(80, Fault::Disconnect(Duration::from_millis(1200)))],
         ..FaultConfig::default()
     };
-    disconnect_recovers(pty_rig(Model::utm_30lx(), faults, DriverConfig::default()));
+    disconnect_recovers(pty_rig(
+        DeviceModel::utm_30lx(),
+        faults,
+        DriverConfig::default(),
+    ));
 }
 
 #[test]
@@ -405,13 +416,17 @@ fn tcp_device_gone_reconnects_within_2s_of_return() {
         schedule: vec![(80, Fault::Disconnect(Duration::from_millis(1200)))],
         ..FaultConfig::default()
     };
-    disconnect_recovers(tcp_rig(Model::utm_30lx(), faults, DriverConfig::default()));
+    disconnect_recovers(tcp_rig(
+        DeviceModel::utm_30lx(),
+        faults,
+        DriverConfig::default(),
+    ));
 }
 
 #[test]
 fn stale_stream_from_a_dead_host_is_cleaned_up_pty() {
     let mut rig = pty_rig(
-        Model::utm_30lx(),
+        DeviceModel::utm_30lx(),
         FaultConfig::default(),
         DriverConfig::default(),
     );
@@ -441,7 +456,7 @@ fn stale_stream_from_a_dead_host_is_cleaned_up_pty() {
 #[test]
 fn stale_tcp_client_does_not_lock_the_device() {
     let mut rig = tcp_rig(
-        Model::utm_30lx(),
+        DeviceModel::utm_30lx(),
         FaultConfig::default(),
         DriverConfig::default(),
     );
@@ -524,7 +539,7 @@ fn emulator_binary_on_a_socat_pty_pair() {
         }
     }
     // URG-04LX: 682 steps (44..=725), 10 Hz, ranges equal to the room at the scan's index.
-    let model = Model::urg_04lx();
+    let model = DeviceModel::urg_04lx();
     let scene = RoomScene::default();
     for w in scans.windows(2) {
         assert_eq!(w[1].device_timestamp - w[0].device_timestamp, 100);

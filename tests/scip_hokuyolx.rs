@@ -5,7 +5,7 @@
 //! Needs `python3 -m pip install hokuyolx==0.9.0` (scripts/install-test-deps.sh). Without it
 //! this test fails, saying so; it does not skip.
 
-use radae_nav::scip::emulator::{Model, RoomScene};
+use radae_nav::scip::emulator::{DeviceModel, RoomScene};
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 
@@ -18,7 +18,7 @@ impl Drop for Child {
     }
 }
 
-fn truth_mm(scene: &RoomScene, model: &Model, index: u64, step: u32) -> (u32, u32) {
+fn truth_mm(scene: &RoomScene, model: &DeviceModel, index: u64, step: u32) -> (u32, u32) {
     let r = scene.range(index, model.params.step_to_angle(step));
     (
         (r * 1000.0).round() as u32,
@@ -70,7 +70,7 @@ fn hokuyolx_reads_correct_scans_from_the_emulator_over_tcp() {
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the script");
 
-    let model = Model::utm_30lx();
+    let model = DeviceModel::utm_30lx();
     let scene = RoomScene::default();
     // Identity and parameters as hokuyolx parsed them (its own checksum checks passed).
     assert_eq!(v["version"]["PROT"], "SCIP 2.0");

@@ -13,7 +13,7 @@
 
 use clap::{ArgGroup, Parser, ValueEnum};
 use radae_nav::scip::emulator::link::{serve, PtyLink, SerialLink, TcpLink};
-use radae_nav::scip::emulator::{Emulator, FaultConfig, Model, RoomScene};
+use radae_nav::scip::emulator::{DeviceModel, Emulator, FaultConfig, RoomScene};
 use std::io::Write;
 use std::net::SocketAddr;
 use std::sync::atomic::AtomicBool;
@@ -76,8 +76,8 @@ struct Args {
 fn main() {
     let a = Args::parse();
     let model = match a.model {
-        ModelArg::Utm30lx => Model::utm_30lx(),
-        ModelArg::Urg04lx => Model::urg_04lx(),
+        ModelArg::Utm30lx => DeviceModel::utm_30lx(),
+        ModelArg::Urg04lx => DeviceModel::urg_04lx(),
     };
     for (name, p) in [
         ("--bad-checksum-rate", a.bad_checksum_rate),

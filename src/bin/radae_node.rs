@@ -60,13 +60,9 @@ struct Dropped {
     stale_status: u64,
 }
 
+/// NetworkStatus's `last_adaptation` and `adapted_layer` (-1: none).
 fn adaptation(a: Option<Adaptation>) -> (&'static str, i32) {
-    match a {
-        None => ("", -1),
-        Some(Adaptation::Pool) => ("pool", -1),
-        Some(Adaptation::Increment { layer, .. }) => ("increment", layer as i32),
-        Some(Adaptation::Merge { layer, .. }) => ("merge", layer as i32),
-    }
+    a.map_or(("", -1), |a| (a.name(), a.layer().map_or(-1, |l| l as i32)))
 }
 
 /// A fresh learner of `kind` under `method`'s settings; a bad `layers` is an error naming
@@ -74,7 +70,7 @@ fn adaptation(a: Option<Adaptation>) -> (&'static str, i32) {
 fn build_model(kind: &str, layers: usize, seed: u64, method: Method) -> Result<Model, RosError> {
     // The experiment's names, so `model` takes what `--models` takes.
     let k = kind
-        .parse::<radae_nav::experiment::config::ModelKind>()
+        .parse::<radae_nav::experiment::config::Policy>()
         .ok()
         .and_then(|m| m.learner())
         .ok_or_else(|| RosError::Config(format!("model `{kind}`: radae, sdae or lr")))?;

@@ -114,7 +114,7 @@ impl Default for CameraConfig {
 /// A parameter that failed validation: its name and why.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("camera parameter {param}: {reason}")]
-pub struct ConfigError {
+pub struct CameraConfigError {
     /// Parameter name, as in [`CameraConfig`].
     pub param: &'static str,
     /// What is wrong with it.
@@ -201,12 +201,12 @@ impl ValidCameraConfig {
 
 impl Validate for CameraConfig {
     type Valid = ValidCameraConfig;
-    type Error = ConfigError;
+    type Error = CameraConfigError;
 
     /// Checks every parameter and resolves the source; the error names the parameter.
-    fn validate(self) -> Result<ValidCameraConfig, ConfigError> {
+    fn validate(self) -> Result<ValidCameraConfig, CameraConfigError> {
         let bad = |param, reason: &str| {
-            Err(ConfigError {
+            Err(CameraConfigError {
                 param,
                 reason: reason.to_string(),
             })

@@ -66,7 +66,7 @@ impl Frame {
 
 /// Why a raw frame was not published.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum FrameError {
+pub enum CameraFrameError {
     /// Width or height is zero (an empty Mat: the backend delivered nothing).
     #[error("empty frame {width}x{height}")]
     Empty {
@@ -116,7 +116,7 @@ pub enum FrameError {
 pub fn validate_frame(
     raw: RawFrame,
     stream: Option<(usize, usize)>,
-) -> Result<Vec<u8>, FrameError> {
+) -> Result<Vec<u8>, CameraFrameError> {
     let RawFrame {
         width,
         height,
@@ -124,16 +124,16 @@ pub fn validate_frame(
         mut data,
     } = raw;
     if width == 0 || height == 0 {
-        return Err(FrameError::Empty { width, height });
+        return Err(CameraFrameError::Empty { width, height });
     }
     let row = width * CHANNELS;
     if step < row {
-        return Err(FrameError::BadStep { step, width });
+        return Err(CameraFrameError::BadStep { step, width });
     }
     // The last row need not carry its padding.
     let expected = step * (height - 1) + row;
     if data.len() < expected {
-        return Err(FrameError::Short {
+        return Err(CameraFrameError::Short {
             got: data.len(),
             expected,
             width,
@@ -143,7 +143,7 @@ pub fn validate_frame(
     }
     if let Some((want_w, want_h)) = stream {
         if (want_w, want_h) != (width, height) {
-            return Err(FrameError::SizeChanged {
+            return Err(CameraFrameError::SizeChanged {
                 got_w: width,
                 got_h: height,
                 want_w,

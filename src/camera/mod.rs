@@ -20,7 +20,7 @@ pub mod capture;
 
 #[cfg(feature = "camera")]
 pub use capture::{Capture, CaptureOpener};
-pub use config::{Backend, CameraConfig, ConfigError, Source, ValidCameraConfig};
+pub use config::{Backend, CameraConfig, CameraConfigError, Source, ValidCameraConfig};
 pub use driver::{CameraDriver, DriverState, FrameSource, Opener, ReadOutcome};
-pub use frame::{validate_frame, Frame, FrameError, FrameStats, RawFrame, ENCODING};
+pub use frame::{validate_frame, CameraFrameError, Frame, FrameStats, RawFrame, ENCODING};
 pub use info::{CameraInfo, CameraInfoError};

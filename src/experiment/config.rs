@@ -8,7 +8,7 @@ use thiserror::Error;
 
 /// What drives the robot in one run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum ModelKind {
+pub enum Policy {
     /// RA-DAE (section 4).
     Radae,
     /// Stacked denoising autoencoder of fixed size, with a pooling step (section 5).
@@ -21,21 +21,21 @@ pub enum ModelKind {
     Oracle,
 }
 
-impl ModelKind {
+impl Policy {
     /// The name used on the command line and in results.json.
     pub fn name(self) -> &'static str {
         match self {
-            ModelKind::Radae => "radae",
-            ModelKind::Sdae => "sdae",
-            ModelKind::Lr => "lr",
-            ModelKind::Random => "random",
-            ModelKind::Oracle => "oracle",
+            Policy::Radae => "radae",
+            Policy::Sdae => "sdae",
+            Policy::Lr => "lr",
+            Policy::Random => "random",
+            Policy::Oracle => "oracle",
         }
     }
 
     /// Whether the model has hidden layers (its runs depend on `--layers`).
     pub fn has_hidden_layers(self) -> bool {
-        matches!(self, ModelKind::Radae | ModelKind::Sdae)
+        matches!(self, Policy::Radae | Policy::Sdae)
     }
 
     /// Whether the policy learns (RA-DAE, SDAE, LR), as opposed to a reference policy.
@@ -47,37 +47,37 @@ impl ModelKind {
     pub fn learner(self) -> Option<crate::learn::config::ModelKind> {
         use crate::learn::config::ModelKind as L;
         match self {
-            ModelKind::Radae => Some(L::Radae),
-            ModelKind::Sdae => Some(L::Sdae),
-            ModelKind::Lr => Some(L::Lr),
-            ModelKind::Random | ModelKind::Oracle => None,
+            Policy::Radae => Some(L::Radae),
+            Policy::Sdae => Some(L::Sdae),
+            Policy::Lr => Some(L::Lr),
+            Policy::Random | Policy::Oracle => None,
         }
     }
 }
 
-impl fmt::Display for ModelKind {
+impl fmt::Display for Policy {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
     }
 }
 
-impl FromStr for ModelKind {
-    type Err = ConfigError;
+impl FromStr for Policy {
+    type Err = ExperimentConfigError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s.trim().to_ascii_lowercase().as_str() {
-            "radae" | "ra-dae" => Ok(ModelKind::Radae),
-            "sdae" => Ok(ModelKind::Sdae),
-            "lr" => Ok(ModelKind::Lr),
-            "random" => Ok(ModelKind::Random),
-            "oracle" => Ok(ModelKind::Oracle),
-            other => Err(ConfigError::UnknownModel(other.to_string())),
+            "radae" | "ra-dae" => Ok(Policy::Radae),
+            "sdae" => Ok(Policy::Sdae),
+            "lr" => Ok(Policy::Lr),
+            "random" => Ok(Policy::Random),
+            "oracle" => Ok(Policy::Oracle),
+            other => Err(ExperimentConfigError::UnknownModel(other.to_string())),
         }
     }
 }
 
 /// Why an experiment configuration was rejected.
 #[derive(Debug, Error, PartialEq)]
-pub enum ConfigError {
+pub enum ExperimentConfigError {
     /// A model name that is not one of radae, sdae, lr, random, oracle.
     #[error("unknown model {0:?}: expected radae, sdae, lr, random or oracle")]
     UnknownModel(String),
@@ -118,15 +118,15 @@ pub enum ConfigError {
 /// [`super::recording`]).
 ///
 /// ```
-/// use radae_nav::experiment::config::{ModelKind, RecordRun};
+/// use radae_nav::experiment::config::{Policy, RecordRun};
 /// let r: RecordRun = "radae:3".parse().unwrap();
-/// assert_eq!((r.model, r.seed), (ModelKind::Radae, Some(3)));
+/// assert_eq!((r.model, r.seed), (Policy::Radae, Some(3)));
 /// assert!("radae:x".parse::<RecordRun>().is_err());
 /// ```
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct RecordRun {
     /// The policy of the run.
-    pub model: ModelKind,
+    pub model: Policy,
     /// Its seed; `None`: the experiment's first seed.
     pub seed: Option<u64>,
     /// Record only this many episodes from the start (`None`: all).
@@ -134,12 +134,14 @@ pub struct RecordRun {
 }
 
 impl FromStr for RecordRun {
-    type Err = ConfigError;
+    type Err = ExperimentConfigError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let (m, seed) = match s.split_once(':') {
             Some((m, seed)) => {
                 let seed = seed.trim().parse::<u64>().map_err(|_| {
-                    ConfigError::BadRecord(format!("{s:?}: the seed after ':' is not a number"))
+                    ExperimentConfigError::BadRecord(format!(
+                        "{s:?}: the seed after ':' is not a number"
+                    ))
                 })?;
                 (m, Some(seed))
             }
@@ -168,7 +170,7 @@ pub struct ExperimentConfig {
     /// Start location, 1-based.
     pub start: usize,
     /// Models to run.
-    pub models: Vec<ModelKind>,
+    pub models: Vec<Policy>,
     /// Hidden layers of RA-DAE and SDAE (1 or 3).
     pub layers: usize,
     /// Episodes per run (paper: 500).
@@ -195,11 +197,11 @@ impl Default for ExperimentConfig {
             world: "indoor".into(),
             start: 1,
             models: vec![
-                ModelKind::Radae,
-                ModelKind::Sdae,
-                ModelKind::Lr,
-                ModelKind::Random,
-                ModelKind::Oracle,
+                Policy::Radae,
+                Policy::Sdae,
+                Policy::Lr,
+                Policy::Random,
+                Policy::Oracle,
             ],
             layers: 3,
             episodes: 500,
@@ -214,52 +216,52 @@ impl Default for ExperimentConfig {
 }
 
 /// Parses a comma-separated model list.
-pub fn parse_models(s: &str) -> Result<Vec<ModelKind>, ConfigError> {
+pub fn parse_models(s: &str) -> Result<Vec<Policy>, ExperimentConfigError> {
     let mut v = Vec::new();
     for part in s.split(',').filter(|p| !p.trim().is_empty()) {
-        let m: ModelKind = part.parse()?;
+        let m: Policy = part.parse()?;
         if !v.contains(&m) {
             v.push(m);
         }
     }
     if v.is_empty() {
-        return Err(ConfigError::NoModels);
+        return Err(ExperimentConfigError::NoModels);
     }
     Ok(v)
 }
 
 impl ExperimentConfig {
     /// Checks everything that does not need the world loaded.
-    pub fn check_basic(&self) -> Result<(), ConfigError> {
+    pub fn check_basic(&self) -> Result<(), ExperimentConfigError> {
         if self.models.is_empty() {
-            return Err(ConfigError::NoModels);
+            return Err(ExperimentConfigError::NoModels);
         }
         if self.seeds.is_empty() {
-            return Err(ConfigError::NoSeeds);
+            return Err(ExperimentConfigError::NoSeeds);
         }
         if self.episodes < crate::nav::metrics::WINDOW {
-            return Err(ConfigError::TooFewEpisodes(self.episodes));
+            return Err(ExperimentConfigError::TooFewEpisodes(self.episodes));
         }
         if self.layers != 1 && self.layers != 3 {
-            return Err(ConfigError::BadLayers(self.layers));
+            return Err(ExperimentConfigError::BadLayers(self.layers));
         }
         self.nav
             .validate()
-            .map_err(|e| ConfigError::Nav(e.to_string()))?;
+            .map_err(|e| ExperimentConfigError::Nav(e.to_string()))?;
         if let Some(r) = &self.record {
             if !self.models.contains(&r.model) {
-                return Err(ConfigError::BadRecord(format!(
+                return Err(ExperimentConfigError::BadRecord(format!(
                     "{}: not among --models",
                     r.model
                 )));
             }
             if let Some(seed) = r.seed.filter(|s| !self.seeds.contains(s)) {
-                return Err(ConfigError::BadRecord(format!(
+                return Err(ExperimentConfigError::BadRecord(format!(
                     "seed {seed}: not among --seeds"
                 )));
             }
             if r.episodes == Some(0) {
-                return Err(ConfigError::BadRecord(
+                return Err(ExperimentConfigError::BadRecord(
                     "--record-episodes 0: nothing to record".into(),
                 ));
             }
@@ -268,7 +270,7 @@ impl ExperimentConfig {
     }
 
     /// The (model, seed) of the recorded run, if one is asked for.
-    pub fn recorded_run(&self) -> Option<(ModelKind, u64)> {
+    pub fn recorded_run(&self) -> Option<(Policy, u64)> {
         let r = self.record.as_ref()?;
         Some((r.model, r.seed.or_else(|| self.seeds.first().copied())?))
     }
@@ -282,41 +284,48 @@ mod tests {
     fn parse_and_check() {
         assert_eq!(
             parse_models("radae, lr,radae").unwrap(),
-            vec![ModelKind::Radae, ModelKind::Lr]
+            vec![Policy::Radae, Policy::Lr]
         );
         assert_eq!(
             parse_models("radae,cnn"),
-            Err(ConfigError::UnknownModel("cnn".into()))
+            Err(ExperimentConfigError::UnknownModel("cnn".into()))
         );
-        assert_eq!(parse_models(" , "), Err(ConfigError::NoModels));
+        assert_eq!(parse_models(" , "), Err(ExperimentConfigError::NoModels));
         let mut c = ExperimentConfig::default();
         assert!(c.check_basic().is_ok());
         c.layers = 2;
-        assert_eq!(c.check_basic(), Err(ConfigError::BadLayers(2)));
+        assert_eq!(c.check_basic(), Err(ExperimentConfigError::BadLayers(2)));
         c.layers = 1;
         c.episodes = 10;
-        assert_eq!(c.check_basic(), Err(ConfigError::TooFewEpisodes(10)));
+        assert_eq!(
+            c.check_basic(),
+            Err(ExperimentConfigError::TooFewEpisodes(10))
+        );
     }
 
     #[test]
     fn the_recorded_run_must_be_one_of_the_experiment() {
         let mut c = ExperimentConfig {
-            models: vec![ModelKind::Radae, ModelKind::Lr],
+            models: vec![Policy::Radae, Policy::Lr],
             seeds: vec![4, 5],
             ..Default::default()
         };
         c.record = Some("lr".parse().unwrap());
         assert!(c.check_basic().is_ok());
-        assert_eq!(c.recorded_run(), Some((ModelKind::Lr, 4)), "the first seed");
+        assert_eq!(c.recorded_run(), Some((Policy::Lr, 4)), "the first seed");
         c.record = Some("lr:5".parse().unwrap());
-        assert_eq!(c.recorded_run(), Some((ModelKind::Lr, 5)));
+        assert_eq!(c.recorded_run(), Some((Policy::Lr, 5)));
         c.record = Some("lr:6".parse().unwrap());
-        assert!(matches!(c.check_basic(), Err(ConfigError::BadRecord(m)) if m.contains("seed 6")));
+        assert!(
+            matches!(c.check_basic(), Err(ExperimentConfigError::BadRecord(m)) if m.contains("seed 6"))
+        );
         c.record = Some("sdae:4".parse().unwrap());
-        assert!(matches!(c.check_basic(), Err(ConfigError::BadRecord(m)) if m.contains("sdae")));
+        assert!(
+            matches!(c.check_basic(), Err(ExperimentConfigError::BadRecord(m)) if m.contains("sdae"))
+        );
         assert_eq!(
             "cnn:1".parse::<RecordRun>(),
-            Err(ConfigError::UnknownModel("cnn".into()))
+            Err(ExperimentConfigError::UnknownModel("cnn".into()))
         );
     }
 }

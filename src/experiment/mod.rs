@@ -20,7 +20,7 @@ pub mod replay;
 pub mod results;
 pub mod runner;
 
-use config::{ConfigError, ExperimentConfig};
+use config::{ExperimentConfig, ExperimentConfigError};
 use results::{summarize, Results};
 use std::path::Path;
 
@@ -43,9 +43,9 @@ fn learner_settings(cfg: &ExperimentConfig) -> Vec<(String, crate::learn::config
 pub fn run(cfg: &ExperimentConfig, out: &Path, progress: bool) -> Result<Results, String> {
     cfg.check_basic().map_err(|e| e.to_string())?;
     let world = crate::sim::World::load(&cfg.world)
-        .map_err(|e| ConfigError::World(e.to_string()).to_string())?;
+        .map_err(|e| ExperimentConfigError::World(e.to_string()).to_string())?;
     if cfg.start == 0 || cfg.start > world.num_starts() {
-        return Err(ConfigError::BadStart {
+        return Err(ExperimentConfigError::BadStart {
             world: cfg.world.clone(),
             start: cfg.start,
             count: world.num_starts(),

@@ -1,7 +1,7 @@
 //! Builds the learner of each model kind under a method's settings (section 5's paper
 //! settings with `--method paper`).
 
-use super::config::ModelKind;
+use super::config::Policy;
 use crate::checked::Validate;
 use crate::learn::model::Model;
 use crate::learn::Learner;
@@ -11,7 +11,7 @@ use crate::method::{Method, Tuning};
 /// `overrides`; `None` for the reference policies, which do not learn. A setting the
 /// learner's check refuses is an error naming it.
 pub fn build(
-    kind: ModelKind,
+    kind: Policy,
     layers: usize,
     seed: u64,
     method: Method,

@@ -13,7 +13,7 @@
 //! [`Learner`] as everywhere) then predicts, is told the move that was actually taken, and is
 //! trained on its outcome; its probabilities weight L_W.
 
-use super::config::ModelKind;
+use super::config::Policy;
 use super::results::{summarize, EpisodeRow, Results, RunResult};
 use crate::action::{Action, NUM_ACTIONS};
 use crate::bag::reader::{messages, BagMessage};
@@ -38,7 +38,7 @@ const FRAME_PERIOD_NS: u64 = 100_000_000;
 #[derive(Debug, Clone)]
 pub struct ReplayOptions {
     /// The learner.
-    pub model: ModelKind,
+    pub model: Policy,
     /// Hidden layers of RA-DAE / SDAE.
     pub layers: usize,
     /// Seed of the learner and of eq. 5's draws.
@@ -54,7 +54,7 @@ pub struct ReplayOptions {
 impl Default for ReplayOptions {
     fn default() -> Self {
         ReplayOptions {
-            model: ModelKind::Radae,
+            model: Policy::Radae,
             method: Default::default(),
             tuning: Default::default(),
             layers: 3,

@@ -92,7 +92,7 @@ pub struct RunResult {
 
 impl RunResult {
     /// An empty result for `model` (its depth recorded only if it has hidden layers).
-    pub fn empty(model: super::config::ModelKind, layers: usize, seed: u64) -> Self {
+    pub fn empty(model: super::config::Policy, layers: usize, seed: u64) -> Self {
         RunResult {
             model: model.name().into(),
             layers: if model.has_hidden_layers() { layers } else { 0 },
@@ -530,7 +530,7 @@ mod tests {
     use super::*;
 
     fn run(model: &str, seed: u64, nw: Vec<f64>) -> RunResult {
-        let kind: super::super::config::ModelKind = model.parse().unwrap();
+        let kind: super::super::config::Policy = model.parse().unwrap();
         RunResult {
             l_w_windows: nw.iter().map(|x| x / 2.0).collect(),
             l_nw_windows: nw,

@@ -1,7 +1,7 @@
 //! One run: a policy navigating a world for N episodes (Algorithm 1), and the experiment:
 //! every model and seed, on worker threads, with progress, results and figures.
 
-use super::config::{ExperimentConfig, ModelKind};
+use super::config::{ExperimentConfig, Policy};
 use super::driver::SimDriver;
 use super::probe::{self, ProbeSet};
 use super::recording::RunRecorder;
@@ -32,7 +32,7 @@ pub struct RunSpec {
     /// Start location, 0-based.
     pub start: usize,
     /// The policy.
-    pub model: ModelKind,
+    pub model: Policy,
     /// Hidden layers of RA-DAE / SDAE.
     pub layers: usize,
     /// Seed of the run: the world's noise, the learner and eq. 5's draws all derive from it.
@@ -190,7 +190,7 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
         };
         let first = ep.navigator().pending().map(|d| d.rule) == Some(SelectionRule::First);
         // The oracle overrides eq. 5's draw, but not Algorithm 1's first move (S).
-        if learner.is_none() && spec.model == ModelKind::Oracle && !first && !free.is_empty() {
+        if learner.is_none() && spec.model == Policy::Oracle && !first && !free.is_empty() {
             ep.navigator_mut()
                 .override_action(free[oracle_rng.random_range(0..free.len())]);
         }
@@ -355,7 +355,7 @@ pub fn specs(
                     _ => None,
                 },
                 filters: out
-                    .filter(|_| model == ModelKind::Radae && Some(&seed) == cfg.seeds.first())
+                    .filter(|_| model == Policy::Radae && Some(&seed) == cfg.seeds.first())
                     .map(Path::to_path_buf),
             });
         }

@@ -16,6 +16,11 @@ use thiserror::Error;
 /// memory and time a `layers` setting can ask for.
 pub const MAX_LAYERS: usize = 6;
 
+/// Images per batch (section 5: 5), the one default of both the learner's SGD batch
+/// ([`LearnerConfig::batch_size`]) and the navigation loop's
+/// ([`crate::nav::NavConfig::batch_size`]).
+pub const BATCH_SIZE: usize = 5;
+
 /// Which of the paper's three models a configuration describes (section 5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ModelKind {
@@ -59,7 +64,7 @@ pub struct LearnerConfig {
     pub hidden: Vec<usize>,
     /// SGD learning rate (section 5: RA-DAE 0.01, SDAE 0.05, LR 0.001).
     pub learning_rate: f32,
-    /// Images per batch (section 5: 5).
+    /// Images per SGD batch ([`BATCH_SIZE`]).
     pub batch_size: usize,
     /// Masking-noise probability: each input set to 0 (section 3.3: 0.15).
     pub corruption: f32,
@@ -122,7 +127,7 @@ impl LearnerConfig {
             kind,
             hidden,
             learning_rate,
-            batch_size: 5,
+            batch_size: BATCH_SIZE,
             corruption: 0.15,
             lambda: 0.01,
             delta: 5,
@@ -170,11 +175,11 @@ impl LearnerConfig {
 
 impl Validate for LearnerConfig {
     type Valid = ValidLearnerConfig;
-    type Error = ConfigError;
+    type Error = LearnerConfigError;
 
     /// Validates every field; the error names the first offending one.
-    fn validate(self) -> Result<ValidLearnerConfig, ConfigError> {
-        use ConfigError::*;
+    fn validate(self) -> Result<ValidLearnerConfig, LearnerConfigError> {
+        use LearnerConfigError::*;
         if self.kind != ModelKind::Lr && !(1..=MAX_LAYERS).contains(&self.hidden.len()) {
             return Err(Layers(self.hidden.len()));
         }
@@ -282,7 +287,7 @@ impl ValidLearnerConfig {
 
 /// Why a configuration was rejected.
 #[derive(Debug, Clone, PartialEq, Error)]
-pub enum ConfigError {
+pub enum LearnerConfigError {
     /// A size that must be at least 1 is 0.
     #[error("{0} must be at least 1")]
     ZeroSize(&'static str),
@@ -338,7 +343,7 @@ mod tests {
     fn invalid_configs_are_rejected_with_the_field_named() {
         let mut p = LearnerConfig::radae(3);
         p.hidden[1] = 0;
-        assert_eq!(p.validate(), Err(ConfigError::ZeroLayer(1)));
+        assert_eq!(p.validate(), Err(LearnerConfigError::ZeroLayer(1)));
         let mut p = LearnerConfig::sdae(1);
         p.learning_rate = -0.05;
         let e = p.validate().unwrap_err();
@@ -348,10 +353,13 @@ mod tests {
         assert!(p.validate().is_err());
         let mut p = LearnerConfig::radae(1);
         p.batch_size = 0;
-        assert_eq!(p.validate(), Err(ConfigError::ZeroSize("batch_size")));
+        assert_eq!(
+            p.validate(),
+            Err(LearnerConfigError::ZeroSize("batch_size"))
+        );
         let mut p = LearnerConfig::lr();
         p.hidden = vec![3];
-        assert_eq!(p.validate(), Err(ConfigError::LrHasHidden));
+        assert_eq!(p.validate(), Err(LearnerConfigError::LrHasHidden));
         let mut p = LearnerConfig::radae(1);
         p.lambda = f32::NAN;
         assert!(p.validate().is_err());
@@ -370,7 +378,7 @@ mod tests {
                     _ => LearnerConfig::radae(layers),
                 };
                 let e = p.validate().unwrap_err();
-                assert_eq!(e, ConfigError::Layers(layers));
+                assert_eq!(e, LearnerConfigError::Layers(layers));
                 assert!(
                     e.to_string().starts_with(&format!("layers = {layers}:")),
                     "{e}"

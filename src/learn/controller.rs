@@ -22,7 +22,7 @@ use thiserror::Error;
 /// A controller setting outside its allowed range.
 #[derive(Debug, Clone, PartialEq, Error)]
 #[error("invalid controller config: {field} = {value}, expected {expected}")]
-pub struct ConfigError {
+pub struct ControllerConfigError {
     /// The offending field, as named in [`ControllerConfig`] (`gp.` for [`GpConfig`]).
     pub field: &'static str,
     /// Its value, printed.
@@ -31,8 +31,12 @@ pub struct ConfigError {
     pub expected: String,
 }
 
-fn invalid(field: &'static str, value: impl ToString, expected: impl ToString) -> ConfigError {
-    ConfigError {
+fn invalid(
+    field: &'static str,
+    value: impl ToString,
+    expected: impl ToString,
+) -> ControllerConfigError {
+    ControllerConfigError {
         field,
         value: value.to_string(),
         expected: expected.to_string(),
@@ -75,7 +79,7 @@ impl Default for GpConfig {
 
 impl GpConfig {
     /// Checks every field; see [`ControllerConfig::validate`].
-    pub fn check(&self) -> Result<(), ConfigError> {
+    pub fn check(&self) -> Result<(), ControllerConfigError> {
         for &l in &self.length_scales {
             if !(l.is_finite() && l > 0.0) {
                 return Err(invalid(
@@ -154,12 +158,12 @@ impl Default for ControllerConfig {
 
 impl Validate for ControllerConfig {
     type Valid = ValidControllerConfig;
-    type Error = ConfigError;
+    type Error = ControllerConfigError;
 
     /// Checks every field: eta1 <= eta2, epsilon in [0, 1], alpha in (0, 1], gamma in
     /// [0, 1), m >= 1, U finite, V1 <= V2 (either may be infinite, disabling that side),
     /// penalty_scale finite and >= 0, and the GP settings.
-    fn validate(self) -> Result<ValidControllerConfig, ConfigError> {
+    fn validate(self) -> Result<ValidControllerConfig, ControllerConfigError> {
         if self.eta1 > self.eta2 {
             return Err(invalid(
                 "eta1",
@@ -215,8 +219,8 @@ impl Deref for ValidControllerConfig {
 }
 
 impl TryFrom<ControllerConfig> for ValidControllerConfig {
-    type Error = ConfigError;
-    fn try_from(c: ControllerConfig) -> Result<Self, ConfigError> {
+    type Error = ControllerConfigError;
+    fn try_from(c: ControllerConfig) -> Result<Self, ControllerConfigError> {
         c.validate()
     }
 }
@@ -250,7 +254,7 @@ pub struct Ema {
 
 impl Ema {
     /// An empty average with window `m` (alpha = 2 / (m + 1)); `m == 0` is an error.
-    pub fn new(m: usize) -> Result<Self, ConfigError> {
+    pub fn new(m: usize) -> Result<Self, ControllerConfigError> {
         if m == 0 {
             return Err(invalid("m", 0, "an EMA window of at least 1"));
         }
@@ -338,7 +342,7 @@ pub struct LossTracker {
 
 impl LossTracker {
     /// A tracker with EMA window `m`.
-    pub fn new(m: usize) -> Result<Self, ConfigError> {
+    pub fn new(m: usize) -> Result<Self, ControllerConfigError> {
         Ok(LossTracker {
             l_gen: Ema::new(m)?,
             l_disc: Ema::new(m)?,
@@ -471,7 +475,7 @@ impl From<GpRegressor> for GpData {
 
 impl GpRegressor {
     /// An empty regressor (predicts 0 everywhere).
-    pub fn new(cfg: GpConfig) -> Result<Self, ConfigError> {
+    pub fn new(cfg: GpConfig) -> Result<Self, ControllerConfigError> {
         cfg.check()?;
         Ok(GpRegressor {
             cfg,

@@ -76,6 +76,14 @@ impl Adaptation {
             Adaptation::Merge { .. } => "merge",
         }
     }
+
+    /// The hidden layer (0-based) Increment or Merge changed; `None` for Pool.
+    pub fn layer(self) -> Option<usize> {
+        match self {
+            Adaptation::Pool => None,
+            Adaptation::Increment { layer, .. } | Adaptation::Merge { layer, .. } => Some(layer),
+        }
+    }
 }
 
 /// The labels of one decision's images, one per move: `Some(true)` safe (y = 1),

@@ -40,7 +40,7 @@
 //! the next episode, after that episode's batches have been trained: the reward sees the
 //! change of L_c the adaptation caused.
 
-use super::config::{ConfigError, LearnerConfig, ModelKind, ValidLearnerConfig};
+use super::config::{LearnerConfig, LearnerConfigError, ModelKind, ValidLearnerConfig};
 use super::controller::{AdaptAction, LossTracker, QController, State};
 use super::network::{Network, StepLoss};
 use super::pools::{PoolBatch, Pools};
@@ -149,7 +149,7 @@ impl Model {
 
     /// RA-DAE with the paper's settings, 1 (64) or 3 (64/48/32) hidden layers.
     /// A `layers` outside 1 to [`super::config::MAX_LAYERS`] is an error naming it.
-    pub fn radae(layers: usize, seed: u64) -> Result<Self, ConfigError> {
+    pub fn radae(layers: usize, seed: u64) -> Result<Self, LearnerConfigError> {
         Ok(Self::new(
             LearnerConfig::radae(layers).with_seed(seed).validate()?,
         ))
@@ -157,7 +157,7 @@ impl Model {
 
     /// SDAE with the paper's settings, 1 (256) or 3 (256/196/128) hidden layers.
     /// A `layers` outside 1 to [`super::config::MAX_LAYERS`] is an error naming it.
-    pub fn sdae(layers: usize, seed: u64) -> Result<Self, ConfigError> {
+    pub fn sdae(layers: usize, seed: u64) -> Result<Self, LearnerConfigError> {
         Ok(Self::new(
             LearnerConfig::sdae(layers).with_seed(seed).validate()?,
         ))

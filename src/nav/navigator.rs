@@ -52,7 +52,8 @@ impl std::str::FromStr for Supervision {
 pub struct NavConfig {
     /// Thresholds of eq. 5.
     pub selection: SelectionConfig,
-    /// Images per batch (paper: 5).
+    /// Images per batch (the paper's 5: [`crate::learn::config::BATCH_SIZE`], the learner's
+    /// default too).
     pub batch_size: usize,
     /// After this many bumps in a row (every move from the same safe pose bumping: a robot
     /// facing a wall or in a corner) the loop asks for a recovery turn before the next
@@ -75,7 +76,7 @@ impl Default for NavConfig {
     fn default() -> Self {
         NavConfig {
             selection: SelectionConfig::default(),
-            batch_size: 5,
+            batch_size: crate::learn::config::BATCH_SIZE,
             trap_bumps: 3,
             selection_mode: SelectionMode::Eq5,
             supervision: Supervision::Bump,

@@ -82,7 +82,7 @@ impl Default for DriverConfig {
 
 /// A configuration error.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ConfigError {
+pub enum DriverConfigError {
     /// Out-of-range or inconsistent value.
     #[error("parameter {0}: {1}")]
     Invalid(&'static str, String),
@@ -101,11 +101,11 @@ impl std::ops::Deref for ValidDriverConfig {
 
 impl Validate for DriverConfig {
     type Valid = ValidDriverConfig;
-    type Error = ConfigError;
+    type Error = DriverConfigError;
 
     /// Check every parameter (spec, "MD/MS command": skip 0..=9, cluster 0..=99).
-    fn validate(self) -> Result<ValidDriverConfig, ConfigError> {
-        let bad = |k, m: &str| Err(ConfigError::Invalid(k, m.to_string()));
+    fn validate(self) -> Result<ValidDriverConfig, DriverConfigError> {
+        let bad = |k, m: &str| Err(DriverConfigError::Invalid(k, m.to_string()));
         if self.ip_address.is_empty() && self.serial_port.is_empty() {
             return bad("serial_port", "empty, and no ip_address");
         }

@@ -28,5 +28,5 @@ pub mod transport;
 pub use command::{Command, ScanEncoding, ScanRange};
 pub use decoder::{Decoder, FrameError, Reply, ScanFrame, Status};
 pub use driver::{ConnectionState, Diagnostics, Driver, DriverConfig, Scan, ValidDriverConfig};
-pub use emulator::{Emulator, Model, RangeSource, RoomScene};
+pub use emulator::{DeviceModel, Emulator, RangeSource, RoomScene};
 pub use params::{DeviceIdentity, SensorParams};

@@ -24,7 +24,7 @@ use std::time::Duration;
 
 /// A device model: its PP parameters, VV identity and what it supports.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Model {
+pub struct DeviceModel {
     /// PP answer.
     pub params: SensorParams,
     /// VV answer.
@@ -35,11 +35,11 @@ pub struct Model {
     pub no_echo_code: u32,
 }
 
-impl Model {
+impl DeviceModel {
     /// UTM-30LX: 1081 steps (AMIN 0 .. AMAX 1080), front 540, ARES 1440 (0.25 deg), 2400 rpm
     /// (40 Hz), 23 mm .. 60 m.
-    pub fn utm_30lx() -> Model {
-        Model {
+    pub fn utm_30lx() -> DeviceModel {
+        DeviceModel {
             params: SensorParams {
                 model: "UTM-30LX".into(),
                 dmin: 23,
@@ -63,8 +63,8 @@ impl Model {
     }
 
     /// URG-04LX: AMIN 44 .. AMAX 725, front 384, ARES 1024, 600 rpm (10 Hz), 20 mm .. 5.6 m.
-    pub fn urg_04lx() -> Model {
-        Model {
+    pub fn urg_04lx() -> DeviceModel {
+        DeviceModel {
             params: SensorParams {
                 model: "URG-04LX".into(),
                 dmin: 20,
@@ -190,7 +190,7 @@ struct Stream {
 
 /// The emulated device (see the module documentation).
 pub struct Emulator {
-    model: Model,
+    model: DeviceModel,
     source: Box<dyn RangeSource>,
     faults: FaultConfig,
     rng: ChaCha8Rng,
@@ -208,7 +208,7 @@ pub struct Emulator {
 
 impl Emulator {
     /// A device of `model` serving `source`, without faults.
-    pub fn new(model: Model, source: impl RangeSource + 'static) -> Self {
+    pub fn new(model: DeviceModel, source: impl RangeSource + 'static) -> Self {
         let bearings = model.bearings();
         Emulator {
             model,
@@ -234,7 +234,7 @@ impl Emulator {
     }
 
     /// The model served.
-    pub fn model(&self) -> &Model {
+    pub fn model(&self) -> &DeviceModel {
         &self.model
     }
 
@@ -675,7 +675,7 @@ mod tests {
 
     #[test]
     fn answers_info_and_streams() {
-        let mut emu = Emulator::new(Model::utm_30lx(), RoomScene::default());
+        let mut emu = Emulator::new(DeviceModel::utm_30lx(), RoomScene::default());
         let mut dec = Decoder::new();
         let t = Duration::from_millis(1000);
         let pp = run(&mut emu, &mut dec, &Command::Parameters, t);
@@ -684,7 +684,7 @@ mod tests {
         };
         assert_eq!(
             SensorParams::from_fields(fields).unwrap(),
-            Model::utm_30lx().params
+            DeviceModel::utm_30lx().params
         );
         let md = Command::Stream {
             encoding: ScanEncoding::Distance3,
@@ -719,7 +719,7 @@ mod tests {
         // meets the wall at x = 3 m.
         assert_eq!(log.sent[0].distances[540], 3000);
         let scene = RoomScene::default();
-        let bearings = Model::utm_30lx().bearings();
+        let bearings = DeviceModel::utm_30lx().bearings();
         for (i, &d) in log.sent[0].distances.iter().enumerate() {
             assert_eq!(d, (scene.range(41, bearings[i]) * 1000.0).round() as u32);
         }
@@ -727,7 +727,7 @@ mod tests {
 
     #[test]
     fn urg_has_no_intensity_and_errors_are_statuses() {
-        let mut emu = Emulator::new(Model::urg_04lx(), RoomScene::default());
+        let mut emu = Emulator::new(DeviceModel::urg_04lx(), RoomScene::default());
         let mut dec = Decoder::new();
         let t = Duration::from_millis(10);
         let ge = Command::Single {
@@ -778,7 +778,7 @@ mod tests {
                 })
                 .collect()
         };
-        let mut emu = Emulator::new(Model::utm_30lx(), source);
+        let mut emu = Emulator::new(DeviceModel::utm_30lx(), source);
         let mut dec = Decoder::new();
         run(&mut emu, &mut dec, &Command::LaserOn, Duration::ZERO);
         let gd = Command::Single {
@@ -806,7 +806,8 @@ mod tests {
             drop_byte_rate: 0.3,
             ..FaultConfig::default()
         };
-        let mut emu = Emulator::new(Model::utm_30lx(), RoomScene::default()).with_faults(faults);
+        let mut emu =
+            Emulator::new(DeviceModel::utm_30lx(), RoomScene::default()).with_faults(faults);
         let mut dec = Decoder::new();
         let md = Command::Stream {
             encoding: ScanEncoding::DistanceIntensity3,
