@@ -1,4 +1,4 @@
-//! Learning sanity on synthetic image streams (issue 2): the heads learn a simple visual
+//! Learning sanity on synthetic image streams: the heads learn a simple visual
 //! rule, and RA-DAE adapts its size and recovers from a change of distribution faster
 //! than a fixed SDAE of its starting size.
 

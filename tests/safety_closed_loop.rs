@@ -1,4 +1,4 @@
-//! The safety layer in closed loop with the embedded simulator (issue 4): a policy that
+//! The safety layer in closed loop with the embedded simulator: a policy that
 //! picks random moves, in every built-in world. Ground truth checks what the robot itself
 //! never sees: no contact, clearance kept, and every reverse back at the last safe pose.
 

@@ -1,7 +1,7 @@
-//! Saving and loading a whole [`Model`] (issue 2, "Persistence"): weights and sizes,
-//! B_r and B_ft, the controllers (their Q approximators and pending decisions), the loss
-//! tracker, the running mean image, the counters and the random generator's position, so
-//! learning resumes exactly where it stopped.
+//! Saving and loading a whole [`Model`], so a robot restarted mid-run goes on learning:
+//! weights and sizes, B_r and B_ft, the controllers (their Q approximators and pending
+//! decisions), the loss tracker, the running mean image, the counters and the random
+//! generator's position, so learning resumes exactly where it stopped.
 //!
 //! # Format (version 1, little-endian)
 //! ```text
