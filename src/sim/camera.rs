@@ -207,283 +207,405 @@ pub(crate) struct View {
     pub noise_seed: u64,
 }
 
-/// Renders rows `rows` of a `width` x `height` RGB image into `out` (the full
-/// `width * height * 3` buffer; rows outside the window are left untouched).
-/// `early_stop: false` visits every primitive (tests check it changes nothing).
-#[allow(clippy::too_many_arguments)]
+/// The image a render fills: a `width` x `height` RGB buffer (`width * height * 3` bytes)
+/// of which only rows `rows` are drawn; the others are left untouched.
+pub(crate) struct Canvas<'a> {
+    /// Image width, pixels.
+    pub width: usize,
+    /// Image height, pixels.
+    pub height: usize,
+    /// Rows to draw.
+    pub rows: std::ops::Range<usize>,
+    /// The whole image buffer.
+    pub data: &'a mut [u8],
+}
+
+/// Renders `canvas`'s rows of the view. `early_stop: false` visits every primitive (tests
+/// check it changes nothing).
 pub(crate) fn render(
     world: &World,
     cfg: &CameraConfig,
     view: &View,
-    width: usize,
-    height: usize,
-    rows: std::ops::Range<usize>,
-    out: &mut [u8],
+    canvas: Canvas<'_>,
     early_stop: bool,
 ) {
-    assert_eq!(out.len(), width * height * 3, "render buffer size");
-    let f = (width as f64 / 2.0) / (cfg.hfov_deg.to_radians() / 2.0).tan();
-    let cx = width as f64 / 2.0;
-    let cy = cfg.horizon * height as f64;
-    let cam_h = cfg.height;
-    let fwd = V2::from_angle(view.heading);
-    let left = V2::new(-fwd.y, fwd.x);
-    let to_cam = |p: V2| {
-        let r = p.minus(view.pos);
-        V2::new(r.dot(fwd), r.dot(left))
+    let (width, height) = (canvas.width, canvas.height);
+    assert_eq!(canvas.data.len(), width * height * 3, "render buffer size");
+    let lens = Lens::new(cfg, view, width, height);
+    let cols = lens.cast(world, cfg.far, early_stop);
+    let shading = Shading::new(world, cfg, view, &lens, height, canvas.rows.clone());
+    let mut px = Pixels {
+        out: canvas.data,
+        stride: width * 3,
+        width,
+        noise: cfg.noise / 255.0,
+        seed: view.noise_seed,
     };
-    let from_cam = |v: V2| fwd.scale(v.x).plus(left.scale(v.y));
-    // Lateral slope of each column's ray: direction (1, k) in the camera frame.
-    let ks: Vec<f64> = (0..width).map(|c| (cx - (c as f64 + 0.5)) / f).collect();
-    let col_of = |k: f64| cx - f * k; // continuous column coordinate of slope k
-    let mut cols = vec![
-        Column {
-            cutoff: f64::INFINITY,
-            ..Default::default()
-        };
-        width
-    ];
-    let tall_h = world.max_height - 1e-9;
-    let near = cfg.near;
+    for (c, col) in cols.iter().enumerate() {
+        shading.column(world, view, &lens, c, col, &mut px);
+    }
+}
 
-    // Primitives arrive nearest ring first; each ring's batch is projected, then the
-    // query stops once every column is closed by a tall hit nearer than what is left.
-    let ray_len: Vec<f64> = ks.iter().map(|k| (1.0 + k * k).sqrt()).collect();
-    let mut pending_segs: Vec<usize> = Vec::new();
-    let mut pending_circs: Vec<usize> = Vec::new();
-    let project = |segs: &[usize], circs: &[usize], cols: &mut [Column]| {
-        for seg in segs.iter().map(|&k| &world.segments[k]) {
-            let a = to_cam(seg.a);
-            let b = to_cam(seg.b);
-            let e = b.minus(a);
-            // Closed shapes run counter-clockwise, so their outside is on the right of a->b:
-            // seen from outside, the camera (the origin here) is to the right.
-            let facing = e.cross(a);
-            if !seg.two_sided && facing <= 0.0 {
-                continue;
-            }
-            if a.x < near && b.x < near {
-                continue;
-            }
-            let clip = |p: V2, q: V2| {
-                if p.x >= near {
-                    p
-                } else {
-                    p.plus(q.minus(p).scale((near - p.x) / (q.x - p.x)))
-                }
-            };
-            let (pa, pb) = (clip(a, b), clip(b, a));
-            let ua = col_of(pa.y / pa.x);
-            let ub = col_of(pb.y / pb.x);
-            let c0 = (ua.min(ub) - 1.5).floor().max(0.0) as usize;
-            let c1 = ((ua.max(ub) + 0.5).ceil().max(0.0) as usize).min(width);
-            if c0 >= c1 {
-                continue;
-            }
-            let len = e.norm();
-            let mut nrm = V2::new(e.y, -e.x).scale(1.0 / len);
-            if facing < 0.0 {
-                nrm = nrm.scale(-1.0);
-            }
-            let nw = from_cam(nrm);
-            let num = a.cross(e);
-            let shape = &world.shapes[seg.shape as usize];
-            let tall = shape.height >= tall_h;
-            for (c, col) in cols.iter_mut().enumerate().take(c1).skip(c0) {
-                let d = V2::new(1.0, ks[c]);
-                let den = d.cross(e);
-                if den == 0.0 {
-                    continue;
-                }
-                let t = num / den;
-                let s = a.cross(d) / den;
-                if t >= near && (-1e-9..=1.0 + 1e-9).contains(&s) {
-                    col.insert(
-                        Hit {
-                            z: t,
-                            shape: seg.shape,
-                            u: seg.u0 + s.clamp(0.0, 1.0) * len,
-                            n: nw,
-                        },
-                        tall,
-                    );
-                }
-            }
+/// The pinhole and the camera's pose: one ray per column, in the camera frame x forward,
+/// y to the left.
+struct Lens {
+    /// Focal length, pixels.
+    f: f64,
+    /// Principal point: column, and row (the horizon).
+    cx: f64,
+    cy: f64,
+    /// Optical centre height, metres.
+    cam_h: f64,
+    near: f64,
+    pos: V2,
+    fwd: V2,
+    left: V2,
+    /// Lateral slope of each column's ray: direction (1, k) in the camera frame.
+    ks: Vec<f64>,
+}
+
+impl Lens {
+    fn new(cfg: &CameraConfig, view: &View, width: usize, height: usize) -> Lens {
+        let f = (width as f64 / 2.0) / (cfg.hfov_deg.to_radians() / 2.0).tan();
+        let cx = width as f64 / 2.0;
+        let fwd = V2::from_angle(view.heading);
+        Lens {
+            f,
+            cx,
+            cy: cfg.horizon * height as f64,
+            cam_h: cfg.height,
+            near: cfg.near,
+            pos: view.pos,
+            fwd,
+            left: V2::new(-fwd.y, fwd.x),
+            ks: (0..width).map(|c| (cx - (c as f64 + 0.5)) / f).collect(),
         }
-        for circ in circs.iter().map(|&k| &world.circles[k]) {
-            let cc = to_cam(circ.c);
-            if cc.x + circ.r < near {
-                continue;
-            }
-            let d2 = cc.norm2();
-            let r2 = circ.r * circ.r;
-            if d2 <= r2 {
-                continue;
-            }
-            let phi = cc.y.atan2(cc.x);
-            let half = (circ.r / d2.sqrt()).min(1.0).asin();
-            let lim = 89.0f64.to_radians();
-            let (p0, p1) = ((phi - half).max(-lim), (phi + half).min(lim));
-            if p0 >= p1 {
-                continue;
-            }
-            let ua = col_of(p1.tan());
-            let ub = col_of(p0.tan());
-            let c0 = (ua - 1.5).floor().max(0.0) as usize;
-            let c1 = ((ub + 0.5).ceil().max(0.0) as usize).min(width);
-            let shape = &world.shapes[circ.shape as usize];
-            let tall = shape.height >= tall_h;
-            for (c, col) in cols.iter_mut().enumerate().take(c1).skip(c0) {
-                let k = ks[c];
-                let qa = 1.0 + k * k;
-                let qb = cc.x + k * cc.y;
-                let disc = qb * qb - qa * (d2 - r2);
-                if disc < 0.0 || qb <= 0.0 {
-                    continue;
+    }
+
+    /// A world point in the camera frame.
+    fn to_cam(&self, p: V2) -> V2 {
+        let r = p.minus(self.pos);
+        V2::new(r.dot(self.fwd), r.dot(self.left))
+    }
+
+    /// A camera-frame direction in the world frame.
+    fn to_world(&self, v: V2) -> V2 {
+        self.fwd.scale(v.x).plus(self.left.scale(v.y))
+    }
+
+    /// Continuous column coordinate of slope `k`.
+    fn col_of(&self, k: f64) -> f64 {
+        self.cx - self.f * k
+    }
+
+    /// Every column's nearest hits. Primitives arrive nearest ring first; each ring's batch
+    /// is projected, then the query stops once every column is closed by a tall hit nearer
+    /// than what is left (or `far` is passed).
+    fn cast(&self, world: &World, far: f64, early_stop: bool) -> Vec<Column> {
+        let mut cols = vec![
+            Column {
+                cutoff: f64::INFINITY,
+                ..Default::default()
+            };
+            self.ks.len()
+        ];
+        let tall_h = world.max_height - 1e-9;
+        let ray_len: Vec<f64> = self.ks.iter().map(|k| (1.0 + k * k).sqrt()).collect();
+        let mut pending_segs: Vec<usize> = Vec::new();
+        let mut pending_circs: Vec<usize> = Vec::new();
+        world.grid.visit(self.pos, |v| {
+            match v {
+                Visit::Seg(k) => pending_segs.push(k),
+                Visit::Circle(k) => pending_circs.push(k),
+                Visit::Ring(d) => {
+                    for &k in &pending_segs {
+                        self.project_segment(world, k, tall_h, &mut cols);
+                    }
+                    for &k in &pending_circs {
+                        self.project_circle(world, k, tall_h, &mut cols);
+                    }
+                    pending_segs.clear();
+                    pending_circs.clear();
+                    return d >= far
+                        || early_stop && cols.iter().zip(&ray_len).all(|(c, l)| c.cutoff * l <= d);
                 }
-                let t = (qb - disc.sqrt()) / qa;
-                if t < near {
-                    continue;
-                }
-                let p = V2::new(t, t * k);
-                let nc = p.minus(cc).scale(1.0 / circ.r);
-                let nw = from_cam(nc);
+            }
+            false
+        });
+        cols
+    }
+
+    /// Intersects segment `k` with the rays of the columns it covers.
+    fn project_segment(&self, world: &World, k: usize, tall_h: f64, cols: &mut [Column]) {
+        let (near, width) = (self.near, cols.len());
+        let seg = &world.segments[k];
+        let a = self.to_cam(seg.a);
+        let b = self.to_cam(seg.b);
+        let e = b.minus(a);
+        // Closed shapes run counter-clockwise, so their outside is on the right of a->b:
+        // seen from outside, the camera (the origin here) is to the right.
+        let facing = e.cross(a);
+        if !seg.two_sided && facing <= 0.0 {
+            return;
+        }
+        if a.x < near && b.x < near {
+            return;
+        }
+        let clip = |p: V2, q: V2| {
+            if p.x >= near {
+                p
+            } else {
+                p.plus(q.minus(p).scale((near - p.x) / (q.x - p.x)))
+            }
+        };
+        let (pa, pb) = (clip(a, b), clip(b, a));
+        let ua = self.col_of(pa.y / pa.x);
+        let ub = self.col_of(pb.y / pb.x);
+        let c0 = (ua.min(ub) - 1.5).floor().max(0.0) as usize;
+        let c1 = ((ua.max(ub) + 0.5).ceil().max(0.0) as usize).min(width);
+        if c0 >= c1 {
+            return;
+        }
+        let len = e.norm();
+        let mut nrm = V2::new(e.y, -e.x).scale(1.0 / len);
+        if facing < 0.0 {
+            nrm = nrm.scale(-1.0);
+        }
+        let nw = self.to_world(nrm);
+        let num = a.cross(e);
+        let tall = world.shapes[seg.shape as usize].height >= tall_h;
+        for (c, col) in cols.iter_mut().enumerate().take(c1).skip(c0) {
+            let d = V2::new(1.0, self.ks[c]);
+            let den = d.cross(e);
+            if den == 0.0 {
+                continue;
+            }
+            let t = num / den;
+            let s = a.cross(d) / den;
+            if t >= near && (-1e-9..=1.0 + 1e-9).contains(&s) {
                 col.insert(
                     Hit {
                         z: t,
-                        shape: circ.shape,
-                        u: circ.r * (nw.y.atan2(nw.x) + std::f64::consts::PI),
+                        shape: seg.shape,
+                        u: seg.u0 + s.clamp(0.0, 1.0) * len,
                         n: nw,
                     },
                     tall,
                 );
             }
         }
-    };
-    world.grid.visit(view.pos, |v| {
-        match v {
-            Visit::Seg(k) => pending_segs.push(k),
-            Visit::Circle(k) => pending_circs.push(k),
-            Visit::Ring(d) => {
-                project(&pending_segs, &pending_circs, &mut cols);
-                pending_segs.clear();
-                pending_circs.clear();
-                return d >= cfg.far
-                    || early_stop && cols.iter().zip(&ray_len).all(|(c, l)| c.cutoff * l <= d);
+    }
+
+    /// Intersects circle `k` with the rays of the columns it covers.
+    fn project_circle(&self, world: &World, k: usize, tall_h: f64, cols: &mut [Column]) {
+        let (near, width) = (self.near, cols.len());
+        let circ = &world.circles[k];
+        let cc = self.to_cam(circ.c);
+        if cc.x + circ.r < near {
+            return;
+        }
+        let d2 = cc.norm2();
+        let r2 = circ.r * circ.r;
+        if d2 <= r2 {
+            return;
+        }
+        let phi = cc.y.atan2(cc.x);
+        let half = (circ.r / d2.sqrt()).min(1.0).asin();
+        let lim = 89.0f64.to_radians();
+        let (p0, p1) = ((phi - half).max(-lim), (phi + half).min(lim));
+        if p0 >= p1 {
+            return;
+        }
+        let ua = self.col_of(p1.tan());
+        let ub = self.col_of(p0.tan());
+        let c0 = (ua - 1.5).floor().max(0.0) as usize;
+        let c1 = ((ub + 0.5).ceil().max(0.0) as usize).min(width);
+        let tall = world.shapes[circ.shape as usize].height >= tall_h;
+        for (c, col) in cols.iter_mut().enumerate().take(c1).skip(c0) {
+            let k = self.ks[c];
+            let qa = 1.0 + k * k;
+            let qb = cc.x + k * cc.y;
+            let disc = qb * qb - qa * (d2 - r2);
+            if disc < 0.0 || qb <= 0.0 {
+                continue;
             }
-        }
-        false
-    });
-
-    // Shading.
-    let spec = world.spec();
-    let light = light_at(world, view.time);
-    let lit = &spec.lighting;
-    let ceiling = spec.ceiling;
-    let sky = spec.sky.unwrap_or(super::world::Sky {
-        horizon: [200, 215, 230],
-        zenith: [120, 160, 215],
-    });
-    let ceil_h = ceiling.map(|c| c.height).unwrap_or(f64::INFINITY);
-    let floor_m = spec.floor;
-    let floor_contrast = floor_m.texture_contrast as f32;
-    let floor_inv = 1.0 / floor_m.texture_scale;
-    // Exposure scales the scene; the sensor's noise is added after it and the sum is
-    // clipped, so over-exposed areas saturate to flat white.
-    let expo = light.exposure as f32;
-    // The light is horizontal, so it grazes the floor: the floor gets half the diffuse term.
-    let floor_shade = (lit.ambient + 0.5 * lit.diffuse) as f32 * expo;
-    let floor_col = floor_m.color.map(|v| v as f32 * floor_shade);
-    let att = lit.attenuation;
-    let row_of = |y: f64| -> usize { ((y - 0.5).ceil().max(0.0) as usize).min(height) };
-    let horizon_row = row_of(cy);
-    let (r0, r1) = (rows.start.min(height), rows.end.min(height));
-
-    // Per-row tables (they do not depend on the column): floor/ceiling depth and its
-    // attenuation, the sky colour, and the height slope of face pixels.
-    let mut row_z = vec![0f64; height];
-    let mut row_att = vec![1f32; height];
-    let mut row_sky = vec![[0f32; 3]; height];
-    let mut row_v = vec![0f64; height];
-    for r in r0..r1 {
-        let yc = r as f64 + 0.5 - cy;
-        row_v[r] = -yc / f;
-        if yc > 0.0 {
-            row_z[r] = f * cam_h / yc;
-        } else if let Some(cl) = ceiling {
-            row_z[r] = f * (cl.height - cam_h) / -yc;
-        }
-        row_att[r] = (1.0 / (1.0 + att * row_z[r])) as f32;
-        if yc <= 0.0 {
-            row_sky[r] = match ceiling {
-                Some(cl) => cl.color.map(|v| v as f32 * floor_shade * row_att[r]),
-                None => {
-                    let w = (-yc / cy).clamp(0.0, 1.0) as f32;
-                    let mut rgb = [0f32; 3];
-                    for (ch, x) in rgb.iter_mut().enumerate() {
-                        *x =
-                            (sky.horizon[ch] as f32 * (1.0 - w) + sky.zenith[ch] as f32 * w) * expo;
-                    }
-                    rgb
-                }
-            };
+            let t = (qb - disc.sqrt()) / qa;
+            if t < near {
+                continue;
+            }
+            let p = V2::new(t, t * k);
+            let nc = p.minus(cc).scale(1.0 / circ.r);
+            let nw = self.to_world(nc);
+            col.insert(
+                Hit {
+                    z: t,
+                    shape: circ.shape,
+                    u: circ.r * (nw.y.atan2(nw.x) + std::f64::consts::PI),
+                    n: nw,
+                },
+                tall,
+            );
         }
     }
-    let px = Pixels {
-        out,
-        stride: width * 3,
-        width,
-        noise: cfg.noise / 255.0,
-        seed: view.noise_seed,
-    };
-    let mut px = px;
+}
 
-    for (c, col) in cols.iter().enumerate() {
-        let k = ks[c];
-        let dir = fwd.plus(left.scale(k));
-        let floor_rows = |lo: usize, hi: usize, px: &mut Pixels| {
-            for r in lo.max(r0)..hi.min(r1) {
-                let z = row_z[r];
-                let tx = if floor_m.texture == Texture::Solid {
-                    1.0
-                } else {
-                    let p = view.pos.plus(dir.scale(z));
-                    texture(
-                        floor_m.texture,
-                        p.x * floor_inv,
-                        p.y * floor_inv,
-                        floor_contrast,
-                        0x5eed,
-                    )
-                };
-                let s = tx * row_att[r];
-                px.put(c, r, [floor_col[0] * s, floor_col[1] * s, floor_col[2] * s]);
+/// The frame's lighting and the per-row tables that do not depend on the column:
+/// floor/ceiling depth and its attenuation, the sky colour, the height slope of face pixels.
+struct Shading {
+    light: Light,
+    lit: super::world::Lighting,
+    floor_m: super::world::Material,
+    floor_contrast: f32,
+    floor_inv: f64,
+    /// Exposure scales the scene; the sensor's noise is added after it and the sum is
+    /// clipped, so over-exposed areas saturate to flat white.
+    expo: f32,
+    floor_col: [f32; 3],
+    ceil_h: f64,
+    height: usize,
+    horizon_row: usize,
+    /// Rows drawn: `r0..r1`.
+    r0: usize,
+    r1: usize,
+    row_z: Vec<f64>,
+    row_att: Vec<f32>,
+    row_sky: Vec<[f32; 3]>,
+    row_v: Vec<f64>,
+}
+
+impl Shading {
+    fn new(
+        world: &World,
+        cfg: &CameraConfig,
+        view: &View,
+        lens: &Lens,
+        height: usize,
+        rows: std::ops::Range<usize>,
+    ) -> Shading {
+        let spec = world.spec();
+        let light = light_at(world, view.time);
+        let lit = spec.lighting;
+        let ceiling = spec.ceiling;
+        let sky = spec.sky.unwrap_or(super::world::Sky {
+            horizon: [200, 215, 230],
+            zenith: [120, 160, 215],
+        });
+        let floor_m = spec.floor;
+        let expo = light.exposure as f32;
+        // The light is horizontal, so it grazes the floor: the floor gets half the diffuse term.
+        let floor_shade = (lit.ambient + 0.5 * lit.diffuse) as f32 * expo;
+        let (f, cy, cam_h) = (lens.f, lens.cy, cfg.height);
+        let (r0, r1) = (rows.start.min(height), rows.end.min(height));
+        let mut row_z = vec![0f64; height];
+        let mut row_att = vec![1f32; height];
+        let mut row_sky = vec![[0f32; 3]; height];
+        let mut row_v = vec![0f64; height];
+        for r in r0..r1 {
+            let yc = r as f64 + 0.5 - cy;
+            row_v[r] = -yc / f;
+            if yc > 0.0 {
+                row_z[r] = f * cam_h / yc;
+            } else if let Some(cl) = ceiling {
+                row_z[r] = f * (cl.height - cam_h) / -yc;
             }
-        };
-        let mut covered = height; // rows >= covered are drawn
+            row_att[r] = (1.0 / (1.0 + lit.attenuation * row_z[r])) as f32;
+            if yc <= 0.0 {
+                row_sky[r] = match ceiling {
+                    Some(cl) => cl.color.map(|v| v as f32 * floor_shade * row_att[r]),
+                    None => {
+                        let w = (-yc / cy).clamp(0.0, 1.0) as f32;
+                        let mut rgb = [0f32; 3];
+                        for (ch, x) in rgb.iter_mut().enumerate() {
+                            *x = (sky.horizon[ch] as f32 * (1.0 - w) + sky.zenith[ch] as f32 * w)
+                                * expo;
+                        }
+                        rgb
+                    }
+                };
+            }
+        }
+        Shading {
+            light,
+            lit,
+            floor_m,
+            floor_contrast: floor_m.texture_contrast as f32,
+            floor_inv: 1.0 / floor_m.texture_scale,
+            expo,
+            floor_col: floor_m.color.map(|v| v as f32 * floor_shade),
+            ceil_h: ceiling.map(|c| c.height).unwrap_or(f64::INFINITY),
+            height,
+            horizon_row: row_of(cy, height),
+            r0,
+            r1,
+            row_z,
+            row_att,
+            row_sky,
+            row_v,
+        }
+    }
+
+    /// Draws floor rows `lo..hi` of column `c` (within the rows drawn).
+    fn floor_rows(&self, view: &View, dir: V2, c: usize, lo: usize, hi: usize, px: &mut Pixels) {
+        let m = &self.floor_m;
+        for r in lo.max(self.r0)..hi.min(self.r1) {
+            let z = self.row_z[r];
+            let tx = if m.texture == Texture::Solid {
+                1.0
+            } else {
+                let p = view.pos.plus(dir.scale(z));
+                texture(
+                    m.texture,
+                    p.x * self.floor_inv,
+                    p.y * self.floor_inv,
+                    self.floor_contrast,
+                    0x5eed,
+                )
+            };
+            let s = tx * self.row_att[r];
+            let fc = self.floor_col;
+            px.put(c, r, [fc[0] * s, fc[1] * s, fc[2] * s]);
+        }
+    }
+
+    /// Draws column `c` from its hits: each face from the floor up to its height, the floor
+    /// in front of it, then the floor to the horizon and the sky or ceiling above.
+    fn column(
+        &self,
+        world: &World,
+        view: &View,
+        lens: &Lens,
+        c: usize,
+        col: &Column,
+        px: &mut Pixels,
+    ) {
+        let (f, cy, cam_h, lit) = (lens.f, lens.cy, lens.cam_h, &self.lit);
+        let (r0, r1) = (self.r0, self.r1);
+        let dir = lens.fwd.plus(lens.left.scale(lens.ks[c]));
+        let mut covered = self.height; // rows >= covered are drawn
         for h in &col.hits[..col.len] {
             if covered <= r0 {
                 break;
             }
             let shape = &world.shapes[h.shape as usize];
-            let top_h = shape.height.min(ceil_h);
-            let bottom = row_of(cy + f * cam_h / h.z);
-            let top = row_of(cy - f * (top_h - cam_h) / h.z);
+            let top_h = shape.height.min(self.ceil_h);
+            let bottom = row_of(cy + f * cam_h / h.z, self.height);
+            let top = row_of(cy - f * (top_h - cam_h) / h.z, self.height);
             if bottom < covered {
-                floor_rows(bottom, covered, &mut px);
+                self.floor_rows(view, dir, c, bottom, covered, px);
             }
             let face_end = bottom.min(covered);
             if top < face_end {
                 let m = &shape.material;
-                let diffuse = lit.diffuse * h.n.dot(light.dir).max(0.0);
-                let s = ((lit.ambient + diffuse) / (1.0 + att * h.z)) as f32 * expo;
+                let diffuse = lit.diffuse * h.n.dot(self.light.dir).max(0.0);
+                let s =
+                    ((lit.ambient + diffuse) / (1.0 + lit.attenuation * h.z)) as f32 * self.expo;
                 let base = m.color.map(|v| v as f32 * s);
                 let contrast = m.texture_contrast as f32;
                 let inv = 1.0 / m.texture_scale;
                 let u = h.u * inv;
                 let (v0, dv) = (cam_h * inv, h.z * inv);
                 let (ra, rb) = (top.max(r0), face_end.min(r1));
-                for (r, rv) in row_v.iter().enumerate().take(rb).skip(ra) {
+                for (r, rv) in self.row_v.iter().enumerate().take(rb).skip(ra) {
                     let tx = if m.texture == Texture::Solid {
                         1.0
                     } else {
@@ -494,18 +616,24 @@ pub(crate) fn render(
             }
             covered = covered.min(top);
         }
-        if horizon_row < covered {
-            floor_rows(horizon_row, covered, &mut px);
+        if self.horizon_row < covered {
+            self.floor_rows(view, dir, c, self.horizon_row, covered, px);
         }
-        for (r, rgb) in row_sky
+        for (r, rgb) in self
+            .row_sky
             .iter()
             .enumerate()
-            .take(horizon_row.min(covered).min(r1))
+            .take(self.horizon_row.min(covered).min(r1))
             .skip(r0)
         {
             px.put(c, r, *rgb);
         }
     }
+}
+
+/// The first image row whose centre is below image height `y` (clamped to the image).
+fn row_of(y: f64, height: usize) -> usize {
+    ((y - 0.5).ceil().max(0.0) as usize).min(height)
 }
 
 /// The output buffer with the sensor-noise model.

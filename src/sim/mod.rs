@@ -595,14 +595,17 @@ impl Simulator {
     /// Renders a frame with an explicit noise seed (pure: no state changes).
     pub fn render_rgb_seeded(&self, width: usize, height: usize, noise_seed: u64) -> RgbFrame {
         let mut data = vec![0u8; width * height * 3];
+        let canvas = camera::Canvas {
+            width,
+            height,
+            rows: 0..height,
+            data: &mut data,
+        };
         camera::render(
             &self.world,
             &self.cfg.camera,
             &self.view(noise_seed),
-            width,
-            height,
-            0..height,
-            &mut data,
+            canvas,
             true,
         );
         RgbFrame {
@@ -649,14 +652,17 @@ impl Simulator {
     pub fn render_observation_seeded(&self, noise_seed: u64) -> Observation {
         let (w, h) = (INPUT_WIDTH, RESIZED_HEIGHT);
         let mut data = vec![0u8; w * h * 3];
+        let canvas = camera::Canvas {
+            width: w,
+            height: h,
+            rows: CROP_ROWS..CROP_ROWS + INPUT_HEIGHT,
+            data: &mut data,
+        };
         camera::render(
             &self.world,
             &self.cfg.camera,
             &self.view(noise_seed),
-            w,
-            h,
-            CROP_ROWS..CROP_ROWS + INPUT_HEIGHT,
-            &mut data,
+            canvas,
             true,
         );
         let rows = &data[CROP_ROWS * w * 3..(CROP_ROWS + INPUT_HEIGHT) * w * 3];
@@ -809,8 +815,14 @@ mod tests {
                 };
                 let mut a = vec![0u8; 128 * 96 * 3];
                 let mut b = a.clone();
-                camera::render(&w, &cfg, &view, 128, 96, 0..96, &mut a, true);
-                camera::render(&w, &cfg, &view, 128, 96, 0..96, &mut b, false);
+                let canvas = |data| camera::Canvas {
+                    width: 128,
+                    height: 96,
+                    rows: 0..96,
+                    data,
+                };
+                camera::render(&w, &cfg, &view, canvas(&mut a), true);
+                camera::render(&w, &cfg, &view, canvas(&mut b), false);
                 assert_eq!(a, b, "{name} at {pose:?}");
             }
         }
