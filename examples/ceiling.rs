@@ -5,15 +5,25 @@
 //! ROC AUC on held-out poses. No autoencoder, no adaptation, no navigation loop: an upper
 //! reference for the experiment's probe AUC (README, "Results"). A diagnostic, not a test.
 //!
-//! cargo run --release --example ceiling -- [world] [train_poses] [test_poses]
+//! cargo run --release --example ceiling -- [world] [train_poses] [test_poses] [bag]
 //!
-//! Defaults: indoor, 4000, 1000. Every pose contributes the 5 images a decision batch
+//! Defaults: indoor, 4000, 1000. With `bag` (a run recorded by `radae-nav experiment
+//! --method dense --record radae`), the models train instead on the images that run's
+//! learner trained on, each labelled as the laser labelled it, and are scored on the same
+//! held-out random poses: the ceiling of the closed loop's own data, whose poses are where
+//! the policy drove, not spread over the world. Every pose contributes the 5 images a decision batch
 //! holds ([`IMAGES_PER_POSE`]); a test pose's score is the heads' mean over its images, as
 //! `Learner::predict` and the experiment's probes score a decision.
 use nalgebra::{DMatrix, DVector};
 use radae_nav::action::NUM_ACTIONS;
+use radae_nav::experiment::probe::ProbeSet;
 use radae_nav::experiment::probe::{move_is_free, roc_auc, IMAGES_PER_POSE};
+use radae_nav::experiment::replay::read_episodes;
 use radae_nav::geometry::Pose2D;
+use radae_nav::learn::config::ModelKind;
+use radae_nav::learn::model::Model;
+use radae_nav::learn::{Labels, Learner};
+use radae_nav::method::{Method, Tuning};
 use radae_nav::preprocess::{MeanImage, Observation, INPUT_DIM};
 use radae_nav::safety::SafetyConfig;
 use radae_nav::sim::Simulator;
@@ -239,6 +249,111 @@ fn fit(
     last
 }
 
+/// The decisions of a recorded run as training poses: every image with the laser's labels
+/// when it arrived (the decision's labels when the bag has no per-image ones). Images with
+/// a head unlabelled are left out, so every head sees the same images.
+fn recorded(bag: &str) -> Vec<Pose> {
+    let (episodes, _, warning) = read_episodes(std::path::Path::new(bag), None, IMAGES_PER_POSE)
+        .unwrap_or_else(|e| panic!("{bag}: {e}"));
+    if let Some(w) = warning {
+        eprintln!("  {bag}: {w}");
+    }
+    let mut v = Vec::new();
+    for ep in &episodes {
+        for (i, img) in ep.images.iter().enumerate() {
+            let labels = ep.image_labels.get(i).copied().flatten().or(ep.labels);
+            let Some(l) = labels else { continue };
+            let Some(free) = Action::ALL
+                .iter()
+                .map(|&a| l.get(a))
+                .collect::<Option<Vec<bool>>>()
+            else {
+                continue;
+            };
+            v.push(Pose {
+                images: vec![img.clone()],
+                free: [free[0], free[1], free[2]],
+            });
+        }
+    }
+    eprintln!(
+        "  {bag}: {} labelled images from {} decisions",
+        v.len(),
+        episodes.len()
+    );
+    v
+}
+
+/// Per-head AUC of a learner's `predict` on `test`, and their mean.
+fn evaluate_learner(l: &dyn Learner, test: &[Pose]) -> ([f64; NUM_ACTIONS], f64) {
+    let mut scores: [Vec<(f32, bool)>; NUM_ACTIONS] = Default::default();
+    for p in test {
+        let y = l.predict(&p.images);
+        for (k, s) in scores.iter_mut().enumerate() {
+            s.push((y[k], p.free[k]));
+        }
+    }
+    let auc = scores.map(|s| roc_auc(&s));
+    (auc, auc.iter().sum::<f64>() / NUM_ACTIONS as f64)
+}
+
+/// A setting from the environment (the learner harness's knobs).
+fn env<T: std::str::FromStr>(name: &str) -> Option<T> {
+    std::env::var(name).ok().and_then(|v| v.parse().ok())
+}
+
+/// Trains `dense`'s learner online on the bag's decisions in their order, as the run's
+/// learner did but without its feedback on where to drive, then `CEIL_EPOCHS - 1` more
+/// passes; scores it after each pass. Knobs: CEIL_KIND (radae, sdae), CEIL_LAYERS,
+/// CEIL_LR, CEIL_LAMBDA, CEIL_ITER, CEIL_POOL, CEIL_EPOCHS.
+fn learner_on(bag: &[Pose], test: &[Pose]) {
+    let kind = match std::env::var("CEIL_KIND").as_deref() {
+        Ok("sdae") => ModelKind::Sdae,
+        _ => ModelKind::Radae,
+    };
+    let tuning = Tuning {
+        learning_rate: env("CEIL_LR"),
+        lambda: env("CEIL_LAMBDA"),
+        ..Tuning::default()
+    };
+    let mut p = Method::Dense.learner_params(kind, env("CEIL_LAYERS").unwrap_or(3), &tuning);
+    if let Some(i) = env("CEIL_ITER") {
+        p.iterations = i;
+    }
+    if let Some(i) = env("CEIL_POOL") {
+        p.pool_batches = i;
+    }
+    if let Some(i) = env("CEIL_FT") {
+        p.finetune_batches = i;
+    }
+    let mut m = Model::new(p.with_seed(1).check().expect("settings"));
+    let world = radae_nav::sim::World::builtin("indoor").expect("indoor");
+    let probes = ProbeSet::sample(&world, 300, &SafetyConfig::default()).expect("probes");
+    let t = Instant::now();
+    for epoch in 1..=env("CEIL_EPOCHS").unwrap_or(1usize) {
+        for chunk in bag.chunks(4 * IMAGES_PER_POSE) {
+            let imgs: Vec<Observation> = chunk.iter().map(|p| p.images[0].clone()).collect();
+            let groups: Vec<(Labels, &[Observation])> = imgs
+                .chunks(IMAGES_PER_POSE)
+                .zip(chunk.chunks(IMAGES_PER_POSE))
+                .map(|(i, ps)| (Labels(ps[ps.len() - 1].free.map(Some)), i))
+                .collect();
+            m.train_groups(&groups, true);
+        }
+        let (auc, mean) = evaluate_learner(&m, test);
+        eprintln!(
+            "  {} epoch {epoch}: held-out AUC L/S/R {:.3}/{:.3}/{:.3} mean {mean:.3}, probe set {:.3}, sizes {:?} ({:.1} s)",
+            kind.name(),
+            auc[0],
+            auc[1],
+            auc[2],
+            probes.evaluate(&m, epoch).mean_auc(),
+            m.layer_sizes(),
+            t.elapsed().as_secs_f64()
+        );
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let world = args.get(1).map_or("indoor", |s| s.as_str());
@@ -250,8 +365,15 @@ fn main() {
     let mut sim = Simulator::load(world, 0, 1).unwrap_or_else(|e| panic!("{world}: {e}"));
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     eprintln!("{world}: sampling {n_train} training and {n_test} held-out poses");
-    let train = sample(&mut sim, n_train, &mut rng, "train");
+    let mut train = sample(&mut sim, n_train, &mut rng, "train");
     let test = sample(&mut sim, n_test, &mut rng, "test");
+    if let Some(bag) = args.get(4) {
+        train = recorded(bag);
+        if std::env::var("CEIL_LEARNER").is_ok() {
+            learner_on(&train, &test);
+            return;
+        }
+    }
     let free: Vec<f64> = (0..NUM_ACTIONS)
         .map(|k| test.iter().filter(|p| p.free[k]).count() as f64 / test.len() as f64)
         .collect();

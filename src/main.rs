@@ -245,6 +245,18 @@ struct ExperimentArgs {
     /// V2 of eq. 4: RA-DAE's layers past V2 x their initial size are penalised.
     #[arg(long)]
     v2: Option<f64>,
+    /// Combined-objective steps on each new batch.
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Batches of the pool each Pool step (and SDAE's step) trains on.
+    #[arg(long)]
+    pool_batches: Option<usize>,
+    /// The pool Pool samples: ft (B_ft, eq. 6) or r (B_r, every recent batch).
+    #[arg(long)]
+    pool_source: Option<String>,
+    /// Batches of fine-tuning after Increment or Merge.
+    #[arg(long)]
+    finetune_batches: Option<usize>,
     /// Bumps in a row after which the robot turns 180 degrees in place before deciding
     /// again (not in the paper; 0: never, retry for ever as Algorithm 1 would). Default 3.
     #[arg(long)]
@@ -307,6 +319,15 @@ fn experiment(a: ExperimentArgs) -> Result<(), String> {
             lambda: a.lambda,
             denoise_steps: a.denoise_steps,
             v2: a.v2,
+            iterations: a.iterations,
+            pool_batches: a.pool_batches,
+            pool_source: a
+                .pool_source
+                .as_deref()
+                .map(str::parse)
+                .transpose()
+                .map_err(|e| format!("--pool-source: {e}"))?,
+            finetune_batches: a.finetune_batches,
         },
     };
     let res = radae_nav::experiment::run(&cfg, &a.out, !a.quiet)?;

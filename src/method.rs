@@ -10,7 +10,7 @@
 //! | selection | eq. 5 (least confident candidate) | the most confident candidate |
 //! | training | the paper's rates and lambda | the settings of [`Method::tuning`] (README, "Training settings") |
 
-use crate::learn::config::{LearnerParams, ModelKind};
+use crate::learn::config::{LearnerParams, ModelKind, PoolSource};
 use crate::nav::select::SelectionMode;
 use crate::nav::{NavConfig, Supervision};
 use serde::{Deserialize, Serialize};
@@ -67,6 +67,7 @@ impl Method {
                     lambda: Some(DENSE_LAMBDA),
                     denoise_steps: Some(DENSE_DENOISE_STEPS),
                     v2: Some(DENSE_V2),
+                    ..Tuning::default()
                 }
             }
         }
@@ -128,6 +129,7 @@ impl FromStr for Method {
 
 /// Training settings that override a model's paper settings where given.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Tuning {
     /// SGD learning rate.
     pub learning_rate: Option<f32>,
@@ -137,6 +139,14 @@ pub struct Tuning {
     pub denoise_steps: Option<usize>,
     /// V2 of eq. 4's size penalty (RA-DAE's controller).
     pub v2: Option<f64>,
+    /// Combined steps on each new batch ([`LearnerParams::iterations`]).
+    pub iterations: Option<usize>,
+    /// Batches one Pool step trains on ([`LearnerParams::pool_batches`]).
+    pub pool_batches: Option<usize>,
+    /// The pool Pool samples ([`LearnerParams::pool_source`]).
+    pub pool_source: Option<PoolSource>,
+    /// Batches of fine-tuning after Increment or Merge ([`LearnerParams::finetune_batches`]).
+    pub finetune_batches: Option<usize>,
 }
 
 impl Tuning {
@@ -145,6 +155,18 @@ impl Tuning {
     pub fn apply(&self, p: &mut LearnerParams) {
         if let Some(v) = self.learning_rate {
             p.learning_rate = v;
+        }
+        if let Some(v) = self.iterations {
+            p.iterations = v;
+        }
+        if let Some(v) = self.pool_batches {
+            p.pool_batches = v;
+        }
+        if let Some(v) = self.pool_source {
+            p.pool_source = v;
+        }
+        if let Some(v) = self.finetune_batches {
+            p.finetune_batches = v;
         }
         if p.kind == ModelKind::Lr {
             return;

@@ -226,6 +226,11 @@ fn bad_maps_and_flags_name_the_problem() {
         (vec!["--selection", "max"], "unknown selection \"max\""),
         (vec!["--supervision", "gps"], "unknown supervision \"gps\""),
         (vec!["--learning-rate=-1"], "learning_rate"),
+        (
+            vec!["--pool-source", "b_x"],
+            "--pool-source: unknown pool \"b_x\"",
+        ),
+        (vec!["--iterations", "0"], "iterations"),
         (vec!["--no-such-flag"], "--no-such-flag"),
     ];
     for (args, needle) in cases {
@@ -343,7 +348,30 @@ fn presets_reach_results_json_and_repeat() {
             "eq5",
             "--learning-rate",
             "0.02",
+            "--iterations",
+            "2",
+            "--pool-batches",
+            "7",
+            "--pool-source",
+            "r",
+            "--finetune-batches",
+            "3",
         ],
+    );
+    let p = &o["learners"][0][1];
+    assert_eq!(
+        (
+            &p["iterations"],
+            &p["pool_batches"],
+            &p["pool_source"],
+            &p["finetune_batches"]
+        ),
+        (
+            &serde_json::json!(2),
+            &serde_json::json!(7),
+            &serde_json::json!("replay"),
+            &serde_json::json!(3)
+        )
     );
     assert_eq!(o["nav"]["selection_mode"], "eq5");
     assert_eq!(o["nav"]["supervision"], "laser");

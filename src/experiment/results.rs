@@ -390,8 +390,15 @@ pub fn table(res: &Results) -> String {
     for (m, p) in &res.learners {
         let _ = writeln!(
             s,
-            "  {m}: learning rate {}, lambda {:.3e}, denoise steps {}, V2 {}",
-            p.learning_rate, p.lambda, p.denoise_steps, p.controller.v2
+            "  {m}: learning rate {}, lambda {:.3e}, denoise steps {}, V2 {}, iterations {}, pool {} x B_{}, fine-tune {}",
+            p.learning_rate,
+            p.lambda,
+            p.denoise_steps,
+            p.controller.v2,
+            p.iterations,
+            p.pool_batches,
+            p.pool_source.name(),
+            p.finetune_batches
         );
     }
     let _ = writeln!(

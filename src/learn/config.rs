@@ -33,6 +33,42 @@ impl ModelKind {
     }
 }
 
+/// The pool a Pool step (and SDAE's step) samples its batches from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PoolSource {
+    /// B_ft (eq. 6): the episodes that bumped and the ones right after a bump; B_r while
+    /// B_ft is empty. The paper's: with one label per episode, the bumps are the rare,
+    /// informative data.
+    #[default]
+    FineTune,
+    /// B_r: every recent batch. With every move labelled at every decision (laser
+    /// supervision) every episode is informative, and B_ft would replay only the
+    /// neighbourhoods of bumps.
+    Replay,
+}
+
+impl PoolSource {
+    /// The name on the command line and in results.json: `ft` or `r` (B_ft, B_r).
+    pub fn name(self) -> &'static str {
+        match self {
+            PoolSource::FineTune => "ft",
+            PoolSource::Replay => "r",
+        }
+    }
+}
+
+impl std::str::FromStr for PoolSource {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim() {
+            "ft" | "b_ft" => Ok(PoolSource::FineTune),
+            "r" | "b_r" => Ok(PoolSource::Replay),
+            o => Err(format!("unknown pool {o:?} (expected ft or r)")),
+        }
+    }
+}
+
 /// Unchecked hyperparameters. Build one with [`LearnerParams::radae`],
 /// [`LearnerParams::sdae`] or [`LearnerParams::lr`], adjust fields, then call
 /// [`LearnerParams::check`].
@@ -83,6 +119,9 @@ pub struct LearnerParams {
     pub tau: usize,
     /// Batches of B_ft one Pool step trains on (the step budget).
     pub pool_batches: usize,
+    /// The pool Pool samples: B_ft (eq. 6, the paper) or B_r.
+    #[serde(default)]
+    pub pool_source: PoolSource,
     /// Combined-objective steps on each of the episode's own batches (default and authors: 5
     /// iterations per batch). One step at batch size 5 and the paper's rates moves the
     /// heads too little for a policy to form before eq. 5 settles on one move.
@@ -125,6 +164,7 @@ impl LearnerParams {
             max_layer: 160,
             tau: 10_000,
             pool_batches: 2,
+            pool_source: PoolSource::FineTune,
             iterations: 5,
             denoise_steps: 0,
             increment_batches: 2,

@@ -40,7 +40,7 @@
 //! the next episode, after that episode's batches have been trained: the reward sees the
 //! change of L_c the adaptation caused.
 
-use super::config::{LearnerConfig, LearnerParams, ModelKind};
+use super::config::{LearnerConfig, LearnerParams, ModelKind, PoolSource};
 use super::controller::{AdaptAction, LossTracker, QController, State};
 use super::network::{Network, StepLoss};
 use super::pools::{PoolBatch, Pools};
@@ -244,7 +244,7 @@ impl Model {
     /// Pool: `n` combined steps on batches sampled from B_ft (B_r while B_ft is empty).
     fn pool(&mut self, n: usize) {
         let Some(pools) = &self.pools else { return };
-        let src = if pools.b_ft.is_empty() {
+        let src = if pools.b_ft.is_empty() || self.cfg.pool_source == PoolSource::Replay {
             pools.b_r.sample(n, &mut self.rng)
         } else {
             pools.b_ft.sample(n, &mut self.rng)
