@@ -186,9 +186,14 @@ fn run() -> Result<(), RosError> {
         st.model.name(),
         st.model.layer_sizes()
     ));
-    // A command sent before safety_node listens would be lost.
-    if !commands.wait_for_subscribers(1, Duration::from_secs(60)) {
-        node.warn("no subscriber on radae/move_command after 60 s; going on");
+    // A command sent before safety_node listens would be lost. Waited for in short slices
+    // so that SIGINT during the wait ends the node at once.
+    let wait_end = Instant::now() + Duration::from_secs(60);
+    while node.ok() && !commands.wait_for_subscribers(1, Duration::from_millis(100)) {
+        if Instant::now() >= wait_end {
+            node.warn("no subscriber on radae/move_command after 60 s; going on");
+            break;
+        }
     }
 
     let mut pending: Option<Vec<radae_nav::preprocess::Observation>> = None;
