@@ -18,6 +18,7 @@ pub mod nav;
 mod node;
 mod ros1;
 mod ros2;
+mod ros2_params;
 
 pub use app::{run_node, NodeFailure};
 pub use args::{strip_ros_args, Backend};

@@ -1,5 +1,6 @@
 //! The ROS 2 backend: ros2-client over RustDDS (no C libraries). A spinner thread runs
-//! discovery, the parameter services and the /clock subscription behind simulated time; each
+//! discovery (ros_discovery_info included) and the /clock subscription behind simulated time;
+//! a thread of [`ros2_params`] serves the parameter services in the rmw's mapping; each
 //! subscription gets a receive thread feeding its queue.
 
 use super::args::{fully_qualified, parse_ros2_args, Ros2Args};
@@ -9,7 +10,7 @@ use super::msg::Message;
 use super::node::{
     LogLevel, Publisher, PublisherInner, Qos, Queue, Subscription, SubscriptionHandle,
 };
-use super::RosError;
+use super::{ros2_params, RosError};
 use futures::{FutureExt, StreamExt};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::dds::{Context, ContextOptions, NodeLoggingHandle, RosoutRaw};
@@ -228,18 +229,24 @@ impl Ros2Node {
             Some(other) => return Err(RosError::Config(format!("unknown log level `{other}`"))),
         };
 
-        // ros2-client serves rcl_interfaces' parameter services from its parameter store;
-        // the registry refuses sets of anything but the live parameters, which the node
-        // polls and applies.
+        // The parameters live in ros2-client's parameter store; the services are ours
+        // (ros2_params), in the mapping of RMW_IMPLEMENTATION's rmw. The registry refuses sets
+        // of anything but the live parameters, which the node polls and applies.
+        let mapping = ros2_params::mapping_from_env()?;
         let live = Arc::new(LiveRegistry::default());
-        let (l1, l2) = (live.clone(), live.clone());
+        let l2 = live.clone();
+        let validate: ros2_params::Validate = {
+            let live = live.clone();
+            Arc::new(move |name: &str, value: &ParameterValue| {
+                live.validate(name, from_parameter(value.clone()))
+            })
+        };
+        let v1 = validate.clone();
         let mut options = NodeOptions::new()
             .enable_rosout(true)
-            .start_parameter_services(true)
+            .start_parameter_services(false)
             .allow_undeclared_parameters(true)
-            .parameter_validator(Box::new(move |name, value| {
-                l1.validate(name, from_parameter(value.clone()))
-            }))
+            .parameter_validator(Box::new(move |name, value| v1(name, value)))
             .parameter_set_action(Box::new(move |name, value| {
                 l2.applied(name, from_parameter(value.clone()));
                 Ok(())
@@ -260,6 +267,7 @@ impl Ros2Node {
             .new_node(node_name, options)
             .map_err(|e| err(&format!("create node {base}"), e))?;
         let spinner = node.spinner().map_err(|e| err("node spinner", e))?;
+        let services = ros2_params::ParameterServices::create(&mut node, mapping)?;
         std::thread::Builder::new()
             .name(format!("ros2-spin-{base}"))
             .spawn(move || {
@@ -269,8 +277,10 @@ impl Ros2Node {
             })
             .map_err(|e| err("spawn spinner", e))?;
         let logger = node.logging_handle();
+        let node = Arc::new(Mutex::new(node));
+        services.spawn(node.clone(), context.clone(), validate)?;
         let mut me = Ros2Node {
-            node: Arc::new(Mutex::new(node)),
+            node,
             logger,
             fq_name: fully_qualified(&namespace, &base),
             namespace,
