@@ -32,27 +32,9 @@ fn ros2_parameters_set_at_run_time_by_cyclonedds() {
     rerun_in_netns("params-ros2", TEST, Duration::from_secs(240));
 }
 
-/// Runs the cyclonedds parameter client on `ops`; one JSON value per op.
+/// Runs the cyclonedds parameter client on `ops` in the default (Enhanced) mapping.
 fn param_client(ops: Value) -> Vec<Value> {
-    let mut cmd = Command::new(pypi_python());
-    cmd.arg(manifest_dir().join("tests/ros_support/param_peer.py"))
-        .args(["/radae_node", "30", &ops.to_string()])
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    let out = Peer::spawn("cyclonedds parameter client", &mut cmd)
-        .wait_output(Duration::from_secs(60))
-        .expect("the parameter client did not finish");
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "parameter client failed: {}{}",
-        text,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    text.lines()
-        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
-        .collect()
+    ros_support::param_client("/radae_node", "enhanced", 30, &ops).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn results(v: &Value) -> Vec<(bool, String)> {

@@ -560,3 +560,35 @@ pub fn interrupt(peer: Peer, timeout: Duration) -> Option<std::process::ExitStat
     }
     peer.wait_output(timeout).map(|o| o.status)
 }
+
+/// Runs the cyclonedds parameter client (tests/ros_support/param_peer.py) on `ops` against
+/// `node` in `mapping` (`enhanced` or `cyclone`); one JSON value per op, or the client's
+/// output if it failed (no reply within `timeout_s` seconds per call).
+pub fn param_client(
+    node: &str,
+    mapping: &str,
+    timeout_s: u32,
+    ops: &serde_json::Value,
+) -> Result<Vec<serde_json::Value>, String> {
+    let mut cmd = Command::new(pypi_python());
+    cmd.arg(manifest_dir().join("tests/ros_support/param_peer.py"))
+        .args([node, &timeout_s.to_string(), &ops.to_string(), mapping])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let out = Peer::spawn("cyclonedds parameter client", &mut cmd)
+        .wait_output(Duration::from_secs(u64::from(timeout_s) * 4 + 30))
+        .expect("the parameter client did not finish");
+    let text = String::from_utf8_lossy(&out.stdout);
+    if !out.status.success() {
+        return Err(format!(
+            "parameter client failed: {}{}",
+            text,
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    Ok(text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+        .collect())
+}

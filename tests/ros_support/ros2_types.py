@@ -184,3 +184,25 @@ class Odometry(IdlStruct, typename='nav_msgs::msg::dds_::Odometry_'):
     child_frame_id: str
     pose: PoseWithCovariance
     twist: TwistWithCovariance
+
+
+# ros_discovery_info (rmw_dds_common/msg, jazzy: a Gid is 16 bytes), which every rmw
+# publishes and `ros2 param`/`ros2 node list` read to know which nodes exist.
+@dataclass
+class Gid(IdlStruct, typename='rmw_dds_common::msg::dds_::Gid_'):
+    data: array[uint8, 16]
+
+
+@dataclass
+class NodeEntitiesInfo(IdlStruct, typename='rmw_dds_common::msg::dds_::NodeEntitiesInfo_'):
+    node_namespace: str
+    node_name: str
+    reader_gid_seq: sequence[Gid]
+    writer_gid_seq: sequence[Gid]
+
+
+@dataclass
+class ParticipantEntitiesInfo(IdlStruct,
+                              typename='rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_'):
+    gid: Gid
+    node_entities_info_seq: sequence[NodeEntitiesInfo]
