@@ -407,14 +407,7 @@ fn watcher(base: bool) -> JsonLines {
 
 /// The cyclonedds parameter client (param_peer.py) on `node`: one JSON value per op.
 fn param_client(node: &str, ops: Value) -> Vec<Value> {
-    let mut cmd = Command::new(pypi_python());
-    cmd.arg(manifest_dir().join("tests/ros_support/param_peer.py"))
-        .args([node, "30", &ops.to_string()]);
-    let out = output_ok(&mut cmd, &format!("parameter client on {node}"));
-    String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
-        .collect()
+    ros_support::param_client(node, "enhanced", 30, &ops).unwrap_or_else(|e| panic!("{node}: {e}"))
 }
 
 /// Reads `names` of `node` through its GetParameters service.
