@@ -9,6 +9,12 @@
 //! - [`SafetyLayer::tick`] at the control rate: the final command;
 //! - [`SafetyLayer::start_move`] from the learner (Algorithm 1, "Execute action").
 //!
+//! A node whose ROS clock may be simulated also passes the wall clock, with
+//! [`SafetyLayer::on_scan_at`], [`SafetyLayer::on_odometry_at`] and [`SafetyLayer::tick_at`]
+//! (use those three throughout, or the three above): the watchdog then holds the robot only
+//! when data is old on the ROS clock and none has arrived for the timeout on the wall clock
+//! (see [`super::watchdog`]). Without a wall clock the ROS clock stands in for it.
+//!
 //! Events ([`SafetyEvent`]) are queued and taken with [`SafetyLayer::take_events`].
 //!
 //! ```
@@ -111,10 +117,14 @@ pub enum SafetyEvent {
     },
     /// Scans or odometry went stale: zero velocity until they return.
     WatchdogTripped {
-        /// Age of the last accepted scan, s (`None`: never).
+        /// Age of the newest accepted scan on the ROS clock, s (`None`: never).
         scan_age: Option<f64>,
-        /// Age of the last odometry, s (`None`: never).
+        /// Age of the newest odometry on the ROS clock, s (`None`: never).
         odom_age: Option<f64>,
+        /// Wall time since a new scan arrived, s (`None`: never).
+        scan_silence: Option<f64>,
+        /// Wall time since new odometry arrived, s (`None`: never).
+        odom_silence: Option<f64>,
     },
     /// Data is fresh again after a trip.
     WatchdogCleared,
@@ -183,6 +193,7 @@ pub struct SafetyLayer {
     last_safe: Option<Pose2D>,
     move_closest: f64,
     last_now: Option<f64>,
+    last_wall: Option<f64>,
     output: (Twist, Source),
     teleop_in_control: bool,
 }
@@ -207,6 +218,7 @@ impl SafetyLayer {
             last_safe: None,
             move_closest: f64::INFINITY,
             last_now: None,
+            last_wall: None,
             output: (Twist::ZERO, Source::Idle),
             teleop_in_control: false,
             cfg,
@@ -222,6 +234,15 @@ impl SafetyLayer {
     /// On a bump (or a bump behind while reversing) `stop` is `Some(Twist::ZERO)`: publish it
     /// now rather than waiting for the next tick.
     pub fn on_scan(&mut self, scan: &LaserScan) -> Result<ScanOutcome, ScanError> {
+        self.scan_in(scan, None)
+    }
+
+    /// [`SafetyLayer::on_scan`] for a scan that arrived at `wall` (wall clock, s).
+    pub fn on_scan_at(&mut self, scan: &LaserScan, wall: f64) -> Result<ScanOutcome, ScanError> {
+        self.scan_in(scan, Some(wall))
+    }
+
+    fn scan_in(&mut self, scan: &LaserScan, wall: Option<f64>) -> Result<ScanOutcome, ScanError> {
         let reading = match self.detector.process(scan) {
             Ok(r) => r,
             Err(e) => {
@@ -230,7 +251,8 @@ impl SafetyLayer {
             }
         };
         self.diag.scans_accepted += 1;
-        self.watchdog.scan(self.arrival(scan.stamp));
+        let stamp = self.arrival(scan.stamp);
+        self.watchdog.scan(stamp, self.wall_arrival(wall, stamp));
         self.diag.last_scan_stamp = self.watchdog.last_scan();
         let mut bump = None;
         let mut stop = None;
@@ -283,7 +305,18 @@ impl SafetyLayer {
 
     /// Handles one odometry message: feedback for the moves, and the recorded path.
     pub fn on_odometry(&mut self, odom: &Odometry) {
-        self.watchdog.odometry(self.arrival(odom.stamp));
+        self.odometry_in(odom, None);
+    }
+
+    /// [`SafetyLayer::on_odometry`] for a message that arrived at `wall` (wall clock, s).
+    pub fn on_odometry_at(&mut self, odom: &Odometry, wall: f64) {
+        self.odometry_in(odom, Some(wall));
+    }
+
+    fn odometry_in(&mut self, odom: &Odometry, wall: Option<f64>) {
+        let stamp = self.arrival(odom.stamp);
+        self.watchdog
+            .odometry(stamp, self.wall_arrival(wall, stamp));
         self.odom = Some(*odom);
         match &mut self.mode {
             Mode::Moving(ex) => ex.record(odom.pose),
@@ -358,14 +391,37 @@ impl SafetyLayer {
 
     /// One control step at `now`: the final cmd_vel, from the highest-priority source.
     pub fn tick(&mut self, now: f64) -> Twist {
+        self.tick_in(now, None)
+    }
+
+    /// [`SafetyLayer::tick`] at `now` on the ROS clock and `wall` on the wall clock, s.
+    pub fn tick_at(&mut self, now: f64, wall: f64) -> Twist {
+        self.tick_in(now, Some(wall))
+    }
+
+    fn tick_in(&mut self, now: f64, wall: Option<f64>) -> Twist {
         self.last_now = Some(now);
+        let wall = wall.unwrap_or(now);
+        // The wall clock never runs back, whatever the caller passes.
+        let wall = self.last_wall.map_or(wall, |w| w.max(wall));
+        self.last_wall = Some(wall);
         let was_stale = self.watchdog.is_stale();
         let trips = self.watchdog.trips();
-        let fresh = self.watchdog.check(now);
-        if let Freshness::Stale { scan_age, odom_age } = fresh {
+        let fresh = self.watchdog.check(now, wall);
+        if let Freshness::Stale {
+            scan_age,
+            odom_age,
+            scan_silence,
+            odom_silence,
+        } = fresh
+        {
             if self.watchdog.trips() > trips {
-                self.events
-                    .push(SafetyEvent::WatchdogTripped { scan_age, odom_age });
+                self.events.push(SafetyEvent::WatchdogTripped {
+                    scan_age,
+                    odom_age,
+                    scan_silence,
+                    odom_silence,
+                });
             }
         } else if was_stale && trips > 0 {
             self.events.push(SafetyEvent::WatchdogCleared);
@@ -548,6 +604,14 @@ impl SafetyLayer {
         }
     }
 
+    /// The wall time to count a message's arrival from: the caller's, else the clamped stamp
+    /// itself. Unlike a stamp it is not clamped to the last tick: it comes from the same
+    /// monotonic clock as the ticks', not from a sensor, and clamping would age every message
+    /// by up to a tick period of wall time.
+    fn wall_arrival(&self, wall: Option<f64>, stamp: f64) -> f64 {
+        wall.unwrap_or(stamp)
+    }
+
     /// Interrupts the move and starts the reverse to its start pose.
     fn bumped(&mut self, b: BumpEvent) {
         let mode = std::mem::replace(&mut self.mode, Mode::Idle);
@@ -608,5 +672,79 @@ impl SafetyLayer {
     fn publish_stop(&mut self, now: f64) -> Twist {
         self.emergency_stop(now);
         Twist::ZERO
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::safety::SafetyConfig;
+
+    fn scan(stamp: f64) -> LaserScan {
+        LaserScan {
+            stamp,
+            angle_min: -0.1,
+            angle_max: 0.1,
+            angle_increment: 0.1,
+            range_min: 0.02,
+            range_max: 30.0,
+            ranges: vec![f32::INFINITY; 3],
+            ..LaserScan::default()
+        }
+    }
+
+    fn odom(stamp: f64) -> Odometry {
+        Odometry {
+            stamp,
+            ..Odometry::default()
+        }
+    }
+
+    fn layer() -> SafetyLayer {
+        SafetyLayer::new(SafetyConfig::default().validate().expect("defaults"))
+    }
+
+    #[test]
+    fn late_data_at_10x_is_fresh_and_a_stall_trips_on_the_wall_clock() {
+        let mut l = layer();
+        // 10x: a scan and odometry every 2.5 ms of wall time, 0.3 s of sim behind /clock.
+        for i in 0..100 {
+            let wall = 0.0025 * i as f64;
+            let stamp = 0.025 * i as f64;
+            l.on_odometry_at(&odom(stamp), wall);
+            l.on_scan_at(&scan(stamp), wall).expect("valid scan");
+            l.tick_at(stamp + 0.3, wall);
+            assert_ne!(l.state(), SafetyState::Stale, "scan {i}");
+        }
+        // The laser stalls after wall 0.2475 (stamp 2.475); odometry goes on.
+        l.on_odometry_at(&odom(2.9), 0.32);
+        l.tick_at(3.2, 0.32); // silence 0.0725 s
+        assert_ne!(l.state(), SafetyState::Stale);
+        l.on_odometry_at(&odom(3.0), 0.33);
+        assert_eq!(l.tick_at(3.3, 0.33), Twist::ZERO); // silence 0.0825 s
+        assert_eq!(l.state(), SafetyState::Stale);
+        let tripped = l.take_events().into_iter().find_map(|e| match e {
+            SafetyEvent::WatchdogTripped {
+                scan_age,
+                scan_silence,
+                ..
+            } => Some((scan_age, scan_silence)),
+            _ => None,
+        });
+        let (age, silence) = tripped.expect("a trip event");
+        assert!((age.unwrap() - 0.825).abs() < 1e-9, "{age:?}");
+        assert!((silence.unwrap() - 0.0825).abs() < 1e-9, "{silence:?}");
+    }
+
+    #[test]
+    fn without_a_wall_clock_data_age_alone_decides() {
+        // The same late data through the one-clock calls: 0.3 s old is stale, as before.
+        let mut l = layer();
+        l.on_odometry(&odom(0.0));
+        l.on_scan(&scan(0.0)).expect("valid scan");
+        l.tick(0.05);
+        assert_eq!(l.state(), SafetyState::Idle);
+        l.tick(0.3);
+        assert_eq!(l.state(), SafetyState::Stale);
     }
 }
