@@ -85,13 +85,18 @@ fn run() -> Result<(), RosError> {
     let mut current: (u32, u8) = (0, 0);
     let mut last_stamp: Option<f64> = None;
     let mut last_tick: Option<f64> = None;
+    let mut last_tick_wall = 0.0;
     let mut last_diag = Instant::now();
     let mut stale_reported = false;
     let wait = Duration::from_secs_f64(scan_period.max(0.001));
+    // The wall clock beside the ROS clock: the watchdog judges a stall on both, so that a
+    // simulator faster than real time is not mistaken for one (radae_nav::safety::watchdog).
+    let start = Instant::now();
+    let wall = || start.elapsed().as_secs_f64();
     while node.ok() {
         let scan_msg = scans.recv_timeout(wait);
         for o in odoms.drain() {
-            layer.on_odometry(&convert::odometry_from_msg(&o));
+            layer.on_odometry_at(&convert::odometry_from_msg(&o), wall());
         }
         for t in teleop.drain() {
             let now = node.now().as_secs();
@@ -151,7 +156,7 @@ fn run() -> Result<(), RosError> {
                         last_stamp.unwrap_or_default()
                     ));
                 }
-                Ok(scan) => match layer.on_scan(&scan) {
+                Ok(scan) => match layer.on_scan_at(&scan, wall()) {
                     Err(e) => node.error(format!("scan rejected (counted): {e}")),
                     Ok(outcome) => {
                         last_stamp = Some(scan.stamp);
@@ -171,13 +176,21 @@ fn run() -> Result<(), RosError> {
         let tick_at = match tick_at {
             Some(t) => Some(t.max(last_tick.unwrap_or(t))),
             // Without scans for two periods, tick on the clock so the watchdog fires (a paused
-            // sim clock needs no ticks).
-            None if last_tick.is_none_or(|t| now >= t + 2.0 * scan_period) => Some(now),
+            // sim clock needs no ticks). Two periods of wall time too: the watchdog waits for
+            // that much silence anyway, and a tick on a sim clock running ahead of late scans
+            // would hold the control loop's time still until their stamps catch up.
+            None if last_tick.is_none_or(|t| {
+                now >= t + 2.0 * scan_period && wall() >= last_tick_wall + 2.0 * scan_period
+            }) =>
+            {
+                Some(now)
+            }
             None => None,
         };
         if let Some(t) = tick_at {
-            let cmd: Twist = layer.tick(t);
+            let cmd: Twist = layer.tick_at(t, wall());
             last_tick = Some(t);
+            last_tick_wall = wall();
             cmd_vel.publish(convert::twist_to_msg(&cmd))?;
         }
         for ev in layer.take_events() {
@@ -187,8 +200,15 @@ fn run() -> Result<(), RosError> {
                     "bump in episode {ep}: {:.3} m at {:.2} rad",
                     b.distance, b.bearing
                 )),
-                SafetyEvent::WatchdogTripped { scan_age, odom_age } => node.warn(format!(
-                    "watchdog: scan age {scan_age:?} s, odometry age {odom_age:?} s: holding still"
+                SafetyEvent::WatchdogTripped {
+                    scan_age,
+                    odom_age,
+                    scan_silence,
+                    odom_silence,
+                } => node.warn(format!(
+                    "watchdog: scan age {scan_age:?} s (none new for {scan_silence:?} s of \
+                     wall time), odometry age {odom_age:?} s (none new for {odom_silence:?} \
+                     s): holding still"
                 )),
                 SafetyEvent::WatchdogCleared => node.info("watchdog cleared"),
                 _ => {}
