@@ -266,6 +266,7 @@ fn ros1_external_simulator_faster_than_real_time() {
         &[
             "rospy",
             "rosgraph_msgs.msg",
+            "geometry_msgs.msg",
             "nav_msgs.msg",
             "sensor_msgs.msg",
         ],
@@ -300,11 +301,8 @@ fn ros1_external_simulator_faster_than_real_time() {
     let results: Vec<PhaseResult> = [
         (1.0, vec![s]),
         (3.0, vec![l, s, r]),
-        // Straight moves only: with the laser up to 0.35 s of sim behind /clock, safety_node's
-        // command can stand for that long between scans, and a 45-degree turn then sometimes
-        // overshoots its 1-degree tolerance back and forth until move_timeout (a control
-        // limit at this speed, not the watchdog: no holds). A drive ends on overshoot.
-        (10.0, vec![s, s, s, s]),
+        // Six moves that keep the robot near its start (turns mostly one way).
+        (10.0, vec![l, l, r, l, l, l]),
     ]
     .into_iter()
     .map(|(speed, moves)| phase(&core, &mut drv, dir.path(), speed, &moves))

@@ -44,8 +44,10 @@ from sensor_msgs.msg import LaserScan
 
 speed, stall_file, duration = float(sys.argv[1]), sys.argv[2], float(sys.argv[3])
 # The laser's latency (wall time), drawn per scan; scans stay in order.
-LAT_MIN, LAT_MAX = (float(v) / 1000.0 for v in (sys.argv[4] if len(sys.argv) > 4 else "0-0").split("-"))
+LATENCY = sys.argv[4] if len(sys.argv) > 4 else "0-0"
+LAT_MIN, LAT_MAX = (float(v) / 1000.0 for v in LATENCY.split("-"))
 DT = 0.005          # physics step, s of sim time
+DT_NS = 5000000     # the same in ns: stamps from integers, never rounded back a second
 CLOCK_EVERY = 2     # 100 Hz
 ODOM_EVERY = 4      # 50 Hz
 SCAN_EVERY = 5      # 40 Hz
@@ -70,8 +72,8 @@ def on_cmd(m):
             f(m.linear.x, m.angular.z)
 
 
-def to_time(t):
-    return rospy.Time(int(t), int(round((t - int(t)) * 1e9)) % 1000000000)
+def to_time(ns):
+    return rospy.Time(*divmod(ns, 1000000000))
 
 
 rospy.init_node("ext_sim", disable_signals=True)
@@ -171,7 +173,7 @@ while not stop.is_set() and time.time() - wall0 < duration:
     travelled += abs(v) * DT
     step += 1
     sim = step * DT
-    stamp = to_time(sim)
+    stamp = to_time(step * DT_NS)
     if step % CLOCK_EVERY == 0:
         clock_pub.publish(Clock(clock=stamp))
     if step % ODOM_EVERY == 0:
