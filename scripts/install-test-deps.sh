@@ -18,7 +18,8 @@ DEBS+=(libopencv-dev clang libclang-dev)
 # The nodes' end-to-end tests (tests/nodes_*.rs): roslaunch, rosbag record/info, rostopic hz/echo
 # and rosparam as named packages (ros-core pulls them in today; named so they stay).
 DEBS+=(python3-roslaunch python3-rosbag python3-rostopic python3-rosparam coreutils)
-# camera_node's ROS 1 test subscribes with rospy (tests/ros_support/camera_peer_ros1.py).
+# camera_node's ROS 1 test subscribes with rospy (tests/ros_support/camera_peer_ros1.py);
+# tests/ext_sim_ros1.rs's simulator is a rospy node (tests/ros_support/ext_sim_ros1.py).
 DEBS+=(python3-rospy)
 missing=()
 for p in "${DEBS[@]}"; do

@@ -106,7 +106,9 @@ pub struct SafetyConfig {
     pub hysteresis: f64,
     /// Nominal scan period, s (default 1/40, the paper's 40 Hz Hokuyo).
     pub scan_period: f64,
-    /// No scan or no odometry for this long gives zero velocity, s (default 3 scan periods).
+    /// No scan or no odometry for this long gives zero velocity, s (default 3 scan periods,
+    /// 0.075): for this long on the ROS clock (data age) and, where the caller passes a wall
+    /// clock, for this long of wall time without a new message (see `safety::watchdog`).
     pub watchdog_timeout: f64,
     /// A teleoperation command is obeyed for this long after its stamp, s (default 0.5).
     pub teleop_timeout: f64,
