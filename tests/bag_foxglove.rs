@@ -378,18 +378,10 @@ fn foxglove_decodes_every_message_of_a_recorded_bag() {
     );
     let bag = dir.path().join("run");
     let mcap = bag.join("run_0.mcap");
-    // std_msgs/String is not one of our types: `radae-nav record` stores it under its name
-    // with an empty schema, which leaves a reader nothing to decode it with...
-    let err = foxglove_decode(js.path(), &mcap, &[]).expect_err("an empty schema");
-    assert!(
-        err.contains(&format!("{N} failures"))
-            && err.contains("/chatter (std_msgs/msg/String) message 1: message encoding cdr with an empty schema"),
-        "{err}"
-    );
-    // ...and decodes once told its definition; everything else comes from the bag's schemas.
-    let chatter = ["/chatter=string data"];
+    // std_msgs/String is not one of our types, but `radae-nav record` knows std_msgs'
+    // one-field wrappers: every channel decodes from the bag's own schemas.
     let (lines, summary) =
-        foxglove_decode(js.path(), &mcap, &chatter).unwrap_or_else(|e| panic!("{e}"));
+        foxglove_decode(js.path(), &mcap, &[]).unwrap_or_else(|e| panic!("{e}"));
     eprintln!("foxglove: {} messages, {}", lines.len(), summary["counts"]);
     // cyclonedds pads its samples to 4 bytes.
     assert_read_whole(
@@ -402,7 +394,7 @@ fn foxglove_decodes_every_message_of_a_recorded_bag() {
     }
     assert_eq!(counts.len(), 4, "{counts:?}");
     for c in summary["channels"].as_array().unwrap() {
-        assert_eq!(c["empty_schema"], c["topic"] == "/chatter", "{c}");
+        assert_eq!(c["empty_schema"], false, "{c}");
         assert_eq!(c["schema_encoding"], "ros2msg", "{c}");
     }
 
@@ -450,7 +442,7 @@ fn foxglove_decodes_every_message_of_a_recorded_bag() {
         );
     }
 
-    assert_broken_schema_fails(js.path(), &mcap, &chatter, dir.path());
+    assert_broken_schema_fails(js.path(), &mcap, &[], dir.path());
 }
 
 /// Inside the namespace: bag_peer.py publishes N of each (scans too) to `radae-nav record`,

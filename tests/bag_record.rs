@@ -94,7 +94,7 @@ fn inside_namespace() {
     eprintln!("rosbags: {seen}");
     assert_eq!(seen["actions"], N);
     // std_msgs/String is not one of our types: recorded all the same (raw CDR, named type,
-    // empty schema), and rosbags decodes it with its own definition.
+    // std_msgs' own one-line schema), and rosbags decodes it.
     assert_eq!(seen["chatter"], N, "{seen}");
 
     // Our reader gives the same values.
@@ -131,7 +131,7 @@ fn inside_namespace() {
 
     // 2. rosbags-convert to a ROS 1 bag, read by rosbags and by our ROS 1 reader.
     let ros1 = tmp.path().join("run.bag");
-    // The type with an empty schema cannot be re-described for ROS 1.
+    // Only our own types are compared in the ROS 1 bag.
     rosbags_convert(&bag, &ros1, &["--exclude-topic", "/chatter"]);
     let seen = check(&["ros1", ros1.to_str().unwrap(), &N.to_string()]);
     eprintln!("rosbags (ROS 1): {seen}");

@@ -4,8 +4,8 @@
 //! with a reader whose QoS the writer can match (reliable only when the writer is, and
 //! transient-local when the writer is, so latched state is caught), and stores each sample's
 //! serialized bytes as they came: no decoding, so types this program does not know are
-//! recorded too (with an empty schema; the types in [`crate::ros::msg::catalog`] get their
-//! full definitions).
+//! recorded too (with an empty schema; the types in [`crate::ros::msg::catalog`] and
+//! std_msgs' one-field wrappers such as `std_msgs/String` get their full definitions).
 
 use super::rosbag2::{BagWriter, DurationYaml, OfferedQos, TopicInfo};
 use super::{ros2_type_from_dds, short_type, BagError};
@@ -108,6 +108,30 @@ pub fn known_definition(ros2_type: &str) -> Option<&'static str> {
         .into_iter()
         .find(|t| t.type_name == short)
         .map(|t| t.ros2_definition)
+        .or_else(|| std_wrapper_definition(&short))
+}
+
+/// std_msgs' one-field wrappers (`std_msgs/String` is `string data`, and so on): the types
+/// of test and debug topics (`ros2 topic pub /chatter std_msgs/msg/String ...`). Without a
+/// schema a reader such as Foxglove cannot decode a channel at all.
+fn std_wrapper_definition(short: &str) -> Option<&'static str> {
+    Some(match short.strip_prefix("std_msgs/")? {
+        "String" => "string data\n",
+        "Bool" => "bool data\n",
+        "Byte" => "byte data\n",
+        "Char" => "char data\n",
+        "Float32" => "float32 data\n",
+        "Float64" => "float64 data\n",
+        "Int8" => "int8 data\n",
+        "Int16" => "int16 data\n",
+        "Int32" => "int32 data\n",
+        "Int64" => "int64 data\n",
+        "UInt8" => "uint8 data\n",
+        "UInt16" => "uint16 data\n",
+        "UInt32" => "uint32 data\n",
+        "UInt64" => "uint64 data\n",
+        _ => return None,
+    })
 }
 
 fn nanos_now() -> u64 {
@@ -326,5 +350,9 @@ mod tests {
         assert!(wanted(&[], "/x") && !wanted(&["/y".into()], "/x"));
         assert!(known_definition("sensor_msgs/msg/Image").is_some());
         assert!(known_definition("rcl_interfaces/msg/Log").is_none());
+        assert_eq!(known_definition("std_msgs/msg/String"), Some("string data\n"));
+        assert_eq!(known_definition("std_msgs/msg/UInt16"), Some("uint16 data\n"));
+        assert!(known_definition("std_msgs/msg/Header").is_some());
+        assert!(known_definition("std_msgs/msg/Strings").is_none());
     }
 }

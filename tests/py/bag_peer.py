@@ -28,7 +28,7 @@ dp = DomainParticipant(0)
 reliable = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.History.KeepLast(50))
 action_w = DataWriter(dp, Topic(dp, 'rt/radae/action', NavAction), qos=reliable)
 image_w = DataWriter(dp, Topic(dp, 'rt/camera/image_raw', Image), qos=reliable)
-# A type radae_nav does not know: recorded as raw CDR with an empty schema.
+# Not one of radae_nav's types: recorded as raw CDR, with std_msgs' one-line schema.
 chatter_w = DataWriter(dp, Topic(dp, 'rt/chatter', String), qos=reliable)
 writers = [action_w, image_w, chatter_w]
 if with_scan:
