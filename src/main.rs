@@ -17,7 +17,7 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Run the paper's experiment (section 5) on the embedded simulator.
-    Experiment(ExperimentArgs),
+    Experiment(Box<ExperimentArgs>),
     /// Time the learning core: one SGD step and one episode of each model.
     Bench(BenchArgs),
     /// Record ROS 2 topics (DDS) into a rosbag2 bag directory in MCAP.
@@ -361,7 +361,7 @@ fn main() -> ExitCode {
         }
     }
     let r = match cli.command {
-        Command::Experiment(a) => experiment(a),
+        Command::Experiment(a) => experiment(*a),
         Command::Bench(a) => bench(a),
         Command::Record(a) => record(a),
         Command::Replay(a) => replay(a),
