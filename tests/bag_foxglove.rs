@@ -380,8 +380,7 @@ fn foxglove_decodes_every_message_of_a_recorded_bag() {
     let mcap = bag.join("run_0.mcap");
     // std_msgs/String is not one of our types, but `radae-nav record` knows std_msgs'
     // one-field wrappers: every channel decodes from the bag's own schemas.
-    let (lines, summary) =
-        foxglove_decode(js.path(), &mcap, &[]).unwrap_or_else(|e| panic!("{e}"));
+    let (lines, summary) = foxglove_decode(js.path(), &mcap, &[]).unwrap_or_else(|e| panic!("{e}"));
     eprintln!("foxglove: {} messages, {}", lines.len(), summary["counts"]);
     // cyclonedds pads its samples to 4 bytes.
     assert_read_whole(

@@ -350,8 +350,14 @@ mod tests {
         assert!(wanted(&[], "/x") && !wanted(&["/y".into()], "/x"));
         assert!(known_definition("sensor_msgs/msg/Image").is_some());
         assert!(known_definition("rcl_interfaces/msg/Log").is_none());
-        assert_eq!(known_definition("std_msgs/msg/String"), Some("string data\n"));
-        assert_eq!(known_definition("std_msgs/msg/UInt16"), Some("uint16 data\n"));
+        assert_eq!(
+            known_definition("std_msgs/msg/String"),
+            Some("string data\n")
+        );
+        assert_eq!(
+            known_definition("std_msgs/msg/UInt16"),
+            Some("uint16 data\n")
+        );
         assert!(known_definition("std_msgs/msg/Header").is_some());
         assert!(known_definition("std_msgs/msg/Strings").is_none());
     }
