@@ -21,7 +21,8 @@ DEBS+=(python3-roslaunch python3-rosbag python3-rostopic python3-rosparam coreut
 # `rosbag compress --lz4` for the compressed ROS 1 bags of tests/bag_replay.rs (python3-rosbag
 # pulls it in today; named so it stays).
 DEBS+=(python3-roslz4)
-# camera_node's ROS 1 test subscribes with rospy (tests/ros_support/camera_peer_ros1.py).
+# camera_node's ROS 1 test subscribes with rospy (tests/ros_support/camera_peer_ros1.py);
+# tests/ext_sim_ros1.rs's simulator is a rospy node (tests/ros_support/ext_sim_ros1.py).
 DEBS+=(python3-rospy)
 missing=()
 for p in "${DEBS[@]}"; do
