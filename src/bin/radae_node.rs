@@ -29,7 +29,7 @@ use radae_nav::nav::episode::{EpisodeLoop, Next};
 use radae_nav::nav::metrics::{windows, WINDOW};
 use radae_nav::nav::select::SelectionConfig;
 use radae_nav::nav::{Choice, EpisodeRecord, NavConfig, Navigator};
-use radae_nav::preprocess::{preprocess, PixelFormat};
+use radae_nav::preprocess::preprocess;
 use radae_nav::ros::msg::radae_nav::{
     BumpEvent, EpisodeResult, MoveCommand, MoveLabels, MoveStatus, NavAction, NetworkStatus,
 };
@@ -313,8 +313,10 @@ fn frame(
     img: &sensor_msgs::Image,
     min_gap: f64,
 ) -> Option<radae_nav::preprocess::Observation> {
-    let rgb = match convert::image_from_msg(img) {
-        Ok(f) => f,
+    // Checked but not converted: two frames in three from a 30 Hz camera are dropped by
+    // the rate check below, before any pixel is read.
+    let layout = match convert::image_layout(img) {
+        Ok(l) => l,
         Err(e) => {
             match e {
                 convert::ConvertError::Encoding(_) => st.dropped.image_encoding += 1,
@@ -324,26 +326,27 @@ fn frame(
             return None;
         }
     };
+    let stamp = img.header.stamp.as_secs();
     if let Some(last) = st.last_frame {
-        if rgb.stamp < last {
+        if stamp < last {
             st.dropped.image_out_of_order += 1;
             node.error(format!(
-                "image dropped: stamp {:.3} is before the last one {last:.3}",
-                rgb.stamp
+                "image dropped: stamp {stamp:.3} is before the last one {last:.3}"
             ));
             return None;
         }
         // Keep frame_rate frames a second (the paper's 10 Hz) from faster cameras.
-        if rgb.stamp - last < min_gap {
+        if stamp - last < min_gap {
             return None;
         }
     }
-    if rgb.stamp < st.frames_after {
+    if stamp < st.frames_after {
         return None;
     }
-    match preprocess(&rgb.data, rgb.width, rgb.height, PixelFormat::Rgb8) {
+    let (pixels, format) = convert::image_pixels(img, &layout);
+    match preprocess(&pixels, layout.width, layout.height, format) {
         Ok(obs) => {
-            st.last_frame = Some(rgb.stamp);
+            st.last_frame = Some(stamp);
             Some(obs)
         }
         Err(e) => {

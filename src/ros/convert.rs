@@ -10,7 +10,9 @@
 use super::msg::builtin_interfaces::Time;
 use super::msg::{geometry_msgs, nav_msgs, sensor_msgs, std_msgs};
 use crate::geometry::{Pose2D, Twist};
+use crate::preprocess::PixelFormat;
 use crate::sensors::{LaserScan, Odometry, RgbFrame};
+use std::borrow::Cow;
 
 /// Why a message could not become a core type. Nodes log these, count them and drop the
 /// message.
@@ -99,16 +101,37 @@ pub fn image_to_msg(frame: &RgbFrame, frame_id: &str) -> sensor_msgs::Image {
     }
 }
 
-/// A sensor_msgs/Image as an RGB frame. Accepts rgb8, bgr8, rgba8, bgra8 and mono8 with any
-/// row padding; checks that the data length matches height and step.
-pub fn image_from_msg(m: &sensor_msgs::Image) -> Result<RgbFrame, ConvertError> {
-    // (bytes per pixel, byte offsets of R, G, B)
-    let (bpp, r, g, b) = match m.encoding.as_str() {
-        "rgb8" => (3, 0, 1, 2),
-        "bgr8" => (3, 2, 1, 0),
-        "rgba8" => (4, 0, 1, 2),
-        "bgra8" => (4, 2, 1, 0),
-        "mono8" | "8UC1" => (1, 0, 0, 0),
+/// The layout of a sensor_msgs/Image whose encoding and size were checked, before any pixel
+/// is touched: callers that may drop the frame (order, rate) decide on the stamp first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ImageLayout {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Bytes per row, padding included.
+    pub step: usize,
+    /// Bytes per pixel.
+    pub bpp: usize,
+    /// Byte offsets of R, G and B within a pixel.
+    offsets: [usize; 3],
+    /// The preprocessing format of the bytes as they are, when rows are unpadded and the
+    /// order is one preprocessing reads (rgb8, bgr8): no repacking needed.
+    direct: Option<PixelFormat>,
+}
+
+/// Checks a sensor_msgs/Image's encoding (rgb8, bgr8, rgba8, bgra8, mono8) and that its
+/// data length matches height and step.
+pub fn image_layout(m: &sensor_msgs::Image) -> Result<ImageLayout, ConvertError> {
+    // (bytes per pixel, byte offsets of R, G, B, the format read in place)
+    let (bpp, offsets, direct) = match m.encoding.as_str() {
+        "rgb8" => (3, [0, 1, 2], Some(PixelFormat::Rgb8)),
+        "bgr8" => (3, [2, 1, 0], Some(PixelFormat::Bgr8)),
+        "rgba8" => (4, [0, 1, 2], None),
+        "bgra8" => (4, [2, 1, 0], None),
+        // Read as RGB with R = G = B, as image_from_msg gives it: in place, preprocessing's
+        // grey weights would round differently.
+        "mono8" | "8UC1" => (1, [0, 0, 0], None),
         other => return Err(ConvertError::Encoding(other.to_string())),
     };
     let (w, h, step) = (m.width as usize, m.height as usize, m.step as usize);
@@ -122,18 +145,49 @@ pub fn image_from_msg(m: &sensor_msgs::Image) -> Result<RgbFrame, ConvertError> 
             expected: expected.max(w * bpp * h),
         });
     }
-    let mut data = Vec::with_capacity(w * h * 3);
-    for row in m.data.chunks_exact(step.max(1)).take(h) {
-        for px in row[..w * bpp].chunks_exact(bpp) {
+    Ok(ImageLayout {
+        width: w,
+        height: h,
+        step,
+        bpp,
+        offsets,
+        direct: direct.filter(|_| step == w * bpp),
+    })
+}
+
+/// A sensor_msgs/Image as an RGB frame. Accepts rgb8, bgr8, rgba8, bgra8 and mono8 with any
+/// row padding; checks that the data length matches height and step.
+pub fn image_from_msg(m: &sensor_msgs::Image) -> Result<RgbFrame, ConvertError> {
+    let l = image_layout(m)?;
+    Ok(RgbFrame {
+        stamp: m.header.stamp.as_secs(),
+        width: l.width,
+        height: l.height,
+        data: rgb_bytes(m, &l),
+    })
+}
+
+/// The image's pixels in a format preprocessing reads: borrowed as they are for packed
+/// rgb8 and bgr8 (the camera's own order, nothing copied), else repacked to RGB.
+pub fn image_pixels<'a>(
+    m: &'a sensor_msgs::Image,
+    l: &ImageLayout,
+) -> (Cow<'a, [u8]>, PixelFormat) {
+    match l.direct {
+        Some(f) => (Cow::Borrowed(&m.data[..]), f),
+        None => (Cow::Owned(rgb_bytes(m, l)), PixelFormat::Rgb8),
+    }
+}
+
+fn rgb_bytes(m: &sensor_msgs::Image, l: &ImageLayout) -> Vec<u8> {
+    let [r, g, b] = l.offsets;
+    let mut data = Vec::with_capacity(l.width * l.height * 3);
+    for row in m.data.chunks_exact(l.step.max(1)).take(l.height) {
+        for px in row[..l.width * l.bpp].chunks_exact(l.bpp) {
             data.extend_from_slice(&[px[r], px[g], px[b]]);
         }
     }
-    Ok(RgbFrame {
-        stamp: m.header.stamp.as_secs(),
-        width: w,
-        height: h,
-        data,
-    })
+    data
 }
 
 /// A camera model for sensor_msgs/CameraInfo: pinhole, no distortion, principal point at
@@ -336,6 +390,59 @@ mod tests {
             image_from_msg(&odd),
             Err(ConvertError::Encoding("yuv422".into()))
         );
+    }
+
+    #[test]
+    fn packed_rgb8_and_bgr8_are_read_in_place_with_the_same_observation() {
+        use crate::preprocess::preprocess;
+        let (w, h) = (160usize, 120usize);
+        let rgb: Vec<u8> = (0..w * h * 3).map(|i| (i * 37 % 251) as u8).collect();
+        let bgr: Vec<u8> = rgb
+            .chunks_exact(3)
+            .flat_map(|p| [p[2], p[1], p[0]])
+            .collect();
+        let msg = |encoding: &str, step: usize, data: Vec<u8>| sensor_msgs::Image {
+            header: header(Time::from_secs(2.0), "camera"),
+            height: h as u32,
+            width: w as u32,
+            encoding: encoding.into(),
+            is_bigendian: 0,
+            step: step as u32,
+            data,
+        };
+        let want = preprocess(&rgb, w, h, PixelFormat::Rgb8).unwrap();
+        for m in [
+            msg("rgb8", 3 * w, rgb.clone()),
+            msg("bgr8", 3 * w, bgr.clone()),
+        ] {
+            let l = image_layout(&m).unwrap();
+            let (px, f) = image_pixels(&m, &l);
+            assert!(matches!(px, Cow::Borrowed(_)), "{}: copied", m.encoding);
+            assert_eq!(preprocess(&px, w, h, f).unwrap(), want, "{}", m.encoding);
+        }
+        // Padded rows, four channels and grey are repacked to RGB first.
+        let padded: Vec<u8> = bgr
+            .chunks_exact(3 * w)
+            .flat_map(|r| r.iter().copied().chain([0, 0]))
+            .collect();
+        let rgba: Vec<u8> = rgb
+            .chunks_exact(3)
+            .flat_map(|p| [p[0], p[1], p[2], 255])
+            .collect();
+        for m in [
+            msg("bgr8", 3 * w + 2, padded),
+            msg("rgba8", 4 * w, rgba),
+            msg("mono8", w, vec![7; w * h]),
+        ] {
+            let l = image_layout(&m).unwrap();
+            let (px, f) = image_pixels(&m, &l);
+            assert!(matches!(px, Cow::Owned(_)), "{}: not repacked", m.encoding);
+            assert_eq!(f, PixelFormat::Rgb8);
+            assert_eq!(px.as_ref(), image_from_msg(&m).unwrap().data.as_slice());
+            if m.encoding != "mono8" {
+                assert_eq!(preprocess(&px, w, h, f).unwrap(), want, "{}", m.encoding);
+            }
+        }
     }
 
     #[test]
