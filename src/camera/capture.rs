@@ -6,11 +6,20 @@
 //! 8 bits, so every consumer sees one format.
 
 use super::config::{Backend, Source, ValidCameraConfig};
-use super::driver::{FrameSource, Opener, ReadOutcome};
+use super::driver::{CameraDriver, FrameSource, Opener, ReadOutcome};
 use super::frame::RawFrame;
 use opencv::core::{Mat, CV_16U, CV_8U};
 use opencv::prelude::*;
 use opencv::{imgproc, videoio};
+
+// Here rather than in driver.rs, so the driver does not name its OpenCV back end (the
+// back end depends on the driver's traits, not the other way round).
+impl CameraDriver {
+    /// A driver over OpenCV for the configured source.
+    pub fn open_config(cfg: &ValidCameraConfig) -> Self {
+        Self::new(cfg, Box::new(CaptureOpener::new(cfg.clone())))
+    }
+}
 
 /// OpenCV's API preference constant for a backend.
 pub fn api_preference(backend: Backend) -> i32 {

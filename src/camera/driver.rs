@@ -120,15 +120,6 @@ impl CameraDriver {
         }
     }
 
-    /// A driver over OpenCV for the configured source.
-    #[cfg(feature = "camera")]
-    pub fn open_config(cfg: &ValidCameraConfig) -> Self {
-        Self::new(
-            cfg,
-            Box::new(super::capture::CaptureOpener::new(cfg.clone())),
-        )
-    }
-
     /// The next valid frame, waiting at most about `max_wait` (a blocking backend read can
     /// overrun it by the backend's own timeout). `None`: no frame in time (camera absent,
     /// being reopened, or frames dropped), or playback ended (see [`CameraDriver::state`]).
