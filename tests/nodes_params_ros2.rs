@@ -37,20 +37,6 @@ fn param_client(ops: Value) -> Vec<Value> {
     ros_support::param_client("/radae_node", "enhanced", 30, &ops).unwrap_or_else(|e| panic!("{e}"))
 }
 
-fn results(v: &Value) -> Vec<(bool, String)> {
-    v["results"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| {
-            (
-                r["successful"].as_bool().unwrap(),
-                r["reason"].as_str().unwrap().to_string(),
-            )
-        })
-        .collect()
-}
-
 fn image(stamp: radae_nav::ros::msg::builtin_interfaces::Time, k: u8) -> sensor_msgs::Image {
     let (w, h) = (128u32, 96u32);
     sensor_msgs::Image {
@@ -215,19 +201,22 @@ fn checks(actions: &Mutex<Vec<NavAction>>, radae: &mut Peer) {
             {"type": "integer", "value": 3},
         ])
     );
-    let r = results(&out[2]);
+    let r = ros_support::set_results(&out[2]);
     assert!(!r[0].0 && r[0].1.contains("selection.mu2"), "{r:?}");
     assert_eq!(
-        results(&out[3]),
+        ros_support::set_results(&out[3]),
         vec![(true, String::new()), (true, String::new())]
     );
-    let r = results(&out[4]);
+    let r = ros_support::set_results(&out[4]);
     assert!(
         !r[0].0 && r[0].1.contains("mu1"),
         "mu1 above mu2 accepted: {r:?}"
     );
-    assert!(!results(&out[5])[0].0, "a string accepted for mu1");
-    let r = results(&out[6]);
+    assert!(
+        !ros_support::set_results(&out[5])[0].0,
+        "a string accepted for mu1"
+    );
+    let r = ros_support::set_results(&out[6]);
     assert!(!r[0].0 && r[0].1.contains("restart"), "{r:?}");
     assert_eq!(
         out[7]["values"],
@@ -255,7 +244,10 @@ fn checks(actions: &Mutex<Vec<NavAction>>, radae: &mut Peer) {
 
     // `paused` holds the next move at once, and releasing it lets the moves go on.
     let out = param_client(json!([{"op": "set", "params": [["paused", "bool", true]]}]));
-    assert_eq!(results(&out[0]), vec![(true, String::new())]);
+    assert_eq!(
+        ros_support::set_results(&out[0]),
+        vec![(true, String::new())]
+    );
     let held = rules(actions).len();
     std::thread::sleep(Duration::from_secs(3));
     let r = rules(actions);
@@ -263,7 +255,10 @@ fn checks(actions: &Mutex<Vec<NavAction>>, radae: &mut Peer) {
     assert!(!radae.exited(), "radae_node exited while paused");
     let paused_at = r.len();
     let out = param_client(json!([{"op": "set", "params": [["paused", "bool", false]]}]));
-    assert_eq!(results(&out[0]), vec![(true, String::new())]);
+    assert_eq!(
+        ros_support::set_results(&out[0]),
+        vec![(true, String::new())]
+    );
     wait_rules(
         actions,
         radae,

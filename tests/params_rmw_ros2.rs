@@ -55,20 +55,6 @@ fn radae_node(rmw: Option<&str>) -> Peer {
     Peer::spawn("radae_node", &mut cmd)
 }
 
-fn results(v: &Value) -> Vec<(bool, String)> {
-    v["results"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| {
-            (
-                r["successful"].as_bool().unwrap(),
-                r["reason"].as_str().unwrap().to_string(),
-            )
-        })
-        .collect()
-}
-
 /// Every call of every service, with a refused set, a parameter read only at start, an
 /// unknown parameter and an atomic set that must change nothing.
 fn session(mapping: &str) -> Vec<Value> {
@@ -112,10 +98,13 @@ fn session(mapping: &str) -> Vec<Value> {
         out[3]["descriptors"],
         json!([{"name": "selection.mu1", "type": 3}, {"name": "no_such_parameter", "type": 0}])
     );
-    assert_eq!(results(&out[4]), vec![(true, String::new())]);
-    let r = results(&out[5]);
+    assert_eq!(
+        ros_support::set_results(&out[4]),
+        vec![(true, String::new())]
+    );
+    let r = ros_support::set_results(&out[5]);
     assert!(!r[0].0 && r[0].1.contains("selection.mu1"), "{r:?}");
-    let r = results(&out[6]);
+    let r = ros_support::set_results(&out[6]);
     assert!(!r[0].0 && r[0].1.contains("restart"), "{r:?}");
     assert_eq!(out[7]["result"]["successful"], json!(false), "{}", out[7]);
     assert_eq!(

@@ -561,6 +561,22 @@ pub fn interrupt(peer: Peer, timeout: Duration) -> Option<std::process::ExitStat
     peer.wait_output(timeout).map(|o| o.status)
 }
 
+/// (successful, reason) of each result of a set_parameters(_atomically) reply from
+/// [`param_client`].
+pub fn set_results(v: &serde_json::Value) -> Vec<(bool, String)> {
+    v["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            (
+                r["successful"].as_bool().unwrap(),
+                r["reason"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
 /// Runs the cyclonedds parameter client (tests/ros_support/param_peer.py) on `ops` against
 /// `node` in `mapping` (`enhanced` or `cyclone`); one JSON value per op, or the client's
 /// output if it failed (no reply within `timeout_s` seconds per call).
