@@ -109,13 +109,20 @@ impl Simulator {
         self.render_rgb_seeded(width, height, seed)
     }
 
-    /// Renders a frame with an explicit noise seed (pure: no state changes).
-    pub fn render_rgb_seeded(&self, width: usize, height: usize, noise_seed: u64) -> RgbFrame {
+    /// A `width` x `height` RGB buffer with only `rows` drawn (the rest black), for the
+    /// explicit noise seed.
+    fn render_rows(
+        &self,
+        width: usize,
+        height: usize,
+        rows: std::ops::Range<usize>,
+        noise_seed: u64,
+    ) -> Vec<u8> {
         let mut data = vec![0u8; width * height * 3];
         let canvas = camera::Canvas {
             width,
             height,
-            rows: 0..height,
+            rows,
             data: &mut data,
         };
         camera::render(
@@ -125,6 +132,12 @@ impl Simulator {
             canvas,
             true,
         );
+        data
+    }
+
+    /// Renders a frame with an explicit noise seed (pure: no state changes).
+    pub fn render_rgb_seeded(&self, width: usize, height: usize, noise_seed: u64) -> RgbFrame {
+        let data = self.render_rows(width, height, 0..height, noise_seed);
         RgbFrame {
             stamp: self.time,
             width,
@@ -157,20 +170,7 @@ impl Simulator {
     /// [`Simulator::render_observation`] with an explicit noise seed (pure).
     pub fn render_observation_seeded(&self, noise_seed: u64) -> Observation {
         let (w, h) = (INPUT_WIDTH, RESIZED_HEIGHT);
-        let mut data = vec![0u8; w * h * 3];
-        let canvas = camera::Canvas {
-            width: w,
-            height: h,
-            rows: CROP_ROWS..CROP_ROWS + INPUT_HEIGHT,
-            data: &mut data,
-        };
-        camera::render(
-            &self.world,
-            &self.cfg.camera,
-            &self.view(noise_seed),
-            canvas,
-            true,
-        );
+        let data = self.render_rows(w, h, CROP_ROWS..CROP_ROWS + INPUT_HEIGHT, noise_seed);
         let rows = &data[CROP_ROWS * w * 3..(CROP_ROWS + INPUT_HEIGHT) * w * 3];
         Observation::from_pixels(rows.chunks_exact(3).map(grey).collect()).expect("128x58 pixels")
     }
