@@ -229,9 +229,17 @@ fn ros1_navigation_loop_learns_over_roslaunch() {
     for (i, r) in results.iter().enumerate() {
         assert_eq!(r.episode as usize, i, "episodes in order, none lost");
     }
-    assert!(acts.len() >= n, "{} actions for {n} episodes", acts.len());
     // ROS 1 gives no delivery before the TCP connection is up, so the monitor may miss
-    // the very first action; when it saw it, it is Algorithm 1's opening S.
+    // the very first action (CI saw 50 actions for 51 episodes, the first one missed);
+    // every action after the first one it saw must arrive.
+    let missed = acts[0].episode as usize;
+    assert!(missed <= 1, "the monitor missed the first {missed} actions");
+    assert!(
+        acts.len() + missed >= n,
+        "{} actions for {n} episodes ({missed} before the monitor connected)",
+        acts.len()
+    );
+    // When the monitor saw the first action, it is Algorithm 1's opening S.
     if acts[0].episode == 0 {
         assert_eq!(
             acts[0].rule,
