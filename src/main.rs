@@ -245,6 +245,10 @@ struct ExperimentArgs {
     /// V2 of eq. 4: RA-DAE's layers past V2 x their initial size are penalised.
     #[arg(long)]
     v2: Option<f64>,
+    /// RA-DAE's controller: reward lost per unit of nu an action adds (Merge earns it back;
+    /// 0 in the paper).
+    #[arg(long)]
+    size_cost: Option<f64>,
     /// Combined-objective steps on each new batch.
     #[arg(long)]
     iterations: Option<usize>,
@@ -319,6 +323,7 @@ fn experiment(a: ExperimentArgs) -> Result<(), String> {
             lambda: a.lambda,
             denoise_steps: a.denoise_steps,
             v2: a.v2,
+            size_cost: a.size_cost,
             iterations: a.iterations,
             pool_batches: a.pool_batches,
             pool_source: a

@@ -139,6 +139,8 @@ pub struct Tuning {
     pub denoise_steps: Option<usize>,
     /// V2 of eq. 4's size penalty (RA-DAE's controller).
     pub v2: Option<f64>,
+    /// The controller's cost of size per unit of nu ([`crate::learn::controller::ControllerConfig::size_cost`]).
+    pub size_cost: Option<f64>,
     /// Combined steps on each new batch ([`LearnerConfig::iterations`]).
     pub iterations: Option<usize>,
     /// Batches one Pool step trains on ([`LearnerConfig::pool_batches`]).
@@ -179,6 +181,9 @@ impl Tuning {
         }
         if let Some(v) = self.v2 {
             p.controller.v2 = v;
+        }
+        if let Some(v) = self.size_cost {
+            p.controller.size_cost = v;
         }
     }
 }

@@ -134,6 +134,11 @@ pub struct ControllerConfig {
     pub v2: f64,
     /// Factor applied to the penalty |U - nu_1| (authors: 0.5).
     pub penalty_scale: f64,
+    /// Cost of size per unit of nu, charged to the action that changed it: r_n loses
+    /// size_cost * (nu after - nu before) (see [`size_term`]). Not in the paper (0 there):
+    /// eq. 4's band penalty falls on every action of a state alike, so it cannot tell
+    /// Increment from Pool; this term does.
+    pub size_cost: f64,
     /// The Q approximator.
     pub gp: GpConfig,
 }
@@ -151,6 +156,7 @@ impl Default for ControllerConfig {
             v1: 1.0,
             v2: 10.0,
             penalty_scale: 0.5,
+            size_cost: 0.0,
             gp: GpConfig::default(),
         }
     }
@@ -162,7 +168,7 @@ impl Validate for ControllerConfig {
 
     /// Checks every field: eta1 <= eta2, epsilon in [0, 1], alpha in (0, 1], gamma in
     /// [0, 1), m >= 1, U finite, V1 <= V2 (either may be infinite, disabling that side),
-    /// penalty_scale finite and >= 0, and the GP settings.
+    /// penalty_scale and size_cost finite and >= 0, and the GP settings.
     fn validate(self) -> Result<ValidControllerConfig, ControllerConfigError> {
         if self.eta1 > self.eta2 {
             return Err(invalid(
@@ -199,6 +205,9 @@ impl Validate for ControllerConfig {
                 self.penalty_scale,
                 "a finite value >= 0",
             ));
+        }
+        if !(self.size_cost.is_finite() && self.size_cost >= 0.0) {
+            return Err(invalid("size_cost", self.size_cost, "a finite value >= 0"));
         }
         self.gp.check()?;
         Ok(ValidControllerConfig(self))
@@ -305,6 +314,25 @@ pub fn reward(l_c: f64, l_c_prev: f64, nu_1: f64, cfg: &ControllerConfig) -> f64
     } else {
         g
     }
+}
+
+/// The size term added to eq. 4's reward for the action that moved the layer's
+/// node-count ratio from `nu_before` to `nu_after`: -size_cost (nu_after - nu_before).
+/// Increment pays for the neurons it adds, Merge earns back what it removes, Pool costs
+/// nothing, so the Q-values of the three actions differ by what their sizes cost.
+///
+/// ```
+/// use radae_nav::learn::controller::{size_term, ControllerConfig};
+/// let cfg = ControllerConfig { size_cost: 2.0, ..ControllerConfig::default() };
+/// // Increment(5) on a layer of initial size 64: nu 1.0 -> 69/64; 2 * 5/64 = 0.15625.
+/// assert!((size_term(1.0, 69.0 / 64.0, &cfg) + 0.15625).abs() < 1e-12);
+/// assert_eq!(size_term(1.0, 1.0, &cfg), 0.0);
+/// ```
+pub fn size_term(nu_before: f64, nu_after: f64, cfg: &ControllerConfig) -> f64 {
+    if cfg.size_cost == 0.0 {
+        return 0.0; // the paper's reward, bit for bit
+    }
+    -cfg.size_cost * (nu_after - nu_before)
 }
 
 /// A state of the adaptation MDP (eq. 1): s = (L~_g, L~_c, nu_l).
@@ -1035,6 +1063,8 @@ mod tests {
         bad(|c| c.v1 = 11.0, "v1");
         bad(|c| c.v2 = f64::NAN, "v1");
         bad(|c| c.penalty_scale = -1.0, "penalty_scale");
+        bad(|c| c.size_cost = -0.5, "size_cost");
+        bad(|c| c.size_cost = f64::NAN, "size_cost");
         bad(|c| c.gp.length_scales[2] = 0.0, "gp.length_scales");
         bad(|c| c.gp.signal_variance = 0.0, "gp.signal_variance");
         bad(|c| c.gp.noise_variance = 0.0, "gp.noise_variance");

@@ -41,7 +41,7 @@
 //! change of L_c the adaptation caused.
 
 use super::config::{LearnerConfig, LearnerConfigError, ModelKind, PoolSource, ValidLearnerConfig};
-use super::controller::{AdaptAction, LossTracker, QController, State};
+use super::controller::{size_term, AdaptAction, LossTracker, QController, State};
 use super::network::{Network, StepLoss};
 use super::pools::{PoolBatch, Pools};
 use super::{Adaptation, Labels, Learner, TrainReport};
@@ -361,6 +361,7 @@ impl Model {
         if let Some(l) = self.pending_layer.take() {
             let nu = self.nu(l);
             if let (Some(r), Some(s)) = (self.tracker.reward(nu, &ccfg), self.tracker.state(nu)) {
+                let r = r + size_term(nu - self.growth_of_last(l), nu, &ccfg);
                 self.controllers[l].learn(r, &s);
             }
         }
@@ -374,6 +375,17 @@ impl Model {
         let action = self.controllers[l].decide(&state, &mut self.rng)?;
         self.pending_layer = Some(l);
         Some(self.adapt(action, l))
+    }
+
+    /// The change of layer `l`'s nu made by the pending decision's adaptation (the last
+    /// one: a decision is pending only once its adaptation ran).
+    fn growth_of_last(&self, l: usize) -> f64 {
+        let neurons = match self.last {
+            Some(Adaptation::Increment { layer, delta }) if layer == l => delta as f64,
+            Some(Adaptation::Merge { layer, delta }) if layer == l => -(delta as f64),
+            _ => 0.0,
+        };
+        neurons / self.initial_sizes[l] as f64
     }
 
     /// SDAE's step: warm-up pretraining, then Pool.
@@ -589,6 +601,54 @@ mod tests {
         );
         let p = m.predict(&stream(3, 1)[0].1);
         assert!(p.iter().all(|x| x.is_finite()));
+    }
+
+    /// The size term reaches the controller of the layer that grew, for the action that
+    /// grew it: Pools cost nothing (same Q as without it), the first Increment does.
+    #[test]
+    fn size_cost_charges_the_increment_that_grew_the_layer() {
+        let data = stream(1, 10);
+        let run = |size_cost: f64, episodes: usize| {
+            let mut p = LearnerConfig::radae(3);
+            p.controller.size_cost = size_cost;
+            let mut m = Model::new(p.with_seed(4).validate().unwrap());
+            for (a, i, s) in &data[..episodes] {
+                m.train(*a, i, *s);
+            }
+            m
+        };
+        let probe = State {
+            l_gen_ema: 0.2,
+            l_disc_ema: 0.5,
+            nu: 1.0,
+        };
+        // Episode 9 Increments layer 0 (seeded_models_are_reproducible); its reward is
+        // learnt in episode 10.
+        let (free, costly) = (run(0.0, 9), run(2.0, 9));
+        assert_eq!(
+            costly.last,
+            Some(Adaptation::Increment { layer: 0, delta: 5 })
+        );
+        assert!((costly.growth_of_last(0) - 5.0 / 64.0).abs() < 1e-12);
+        assert_eq!(costly.growth_of_last(1), 0.0);
+        for l in 0..3 {
+            assert_eq!(
+                free.controllers[l].q_values(&probe),
+                costly.controllers[l].q_values(&probe),
+                "only Pools were rewarded so far"
+            );
+        }
+        let (free, costly) = (run(0.0, 10), run(2.0, 10));
+        let (qf, qc) = (
+            free.controllers[0].q_values(&probe),
+            costly.controllers[0].q_values(&probe),
+        );
+        let inc = AdaptAction::Increment.index();
+        assert!(qc[inc] < qf[inc], "Increment's Q fell: {qf:?} -> {qc:?}");
+        assert_eq!(
+            free.controllers[1].q_values(&probe),
+            costly.controllers[1].q_values(&probe)
+        );
     }
 
     #[test]
