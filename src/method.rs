@@ -67,6 +67,7 @@ impl Method {
                     lambda: Some(DENSE_LAMBDA),
                     denoise_steps: Some(DENSE_DENOISE_STEPS),
                     v2: Some(DENSE_V2),
+                    size_cost: Some(DENSE_SIZE_COST),
                     ..Tuning::default()
                 }
             }
@@ -107,6 +108,10 @@ pub const DENSE_DENOISE_STEPS: usize = 0;
 /// `dense`'s V2 (eq. 4): growth past twice the initial size is penalised, so Increment
 /// pays for size instead of running every layer to its cap.
 pub const DENSE_V2: f64 = 2.0;
+/// `dense`'s cost of size in the controller's reward, per unit of nu: from a grid
+/// {0, 1, 2, 3, 4, 6} (README, "Training settings"), the value at which no layer reached the
+/// 160 cap in 5 seeds while L_NW stayed within the seeds' spread.
+pub const DENSE_SIZE_COST: f64 = 6.0;
 
 impl fmt::Display for Method {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -202,6 +207,8 @@ mod tests {
         assert_eq!(dense.lambda, DENSE_LAMBDA);
         assert_eq!(dense.denoise_steps, DENSE_DENOISE_STEPS);
         assert_eq!(dense.controller.v2, DENSE_V2);
+        assert_eq!(dense.controller.size_cost, DENSE_SIZE_COST);
+        assert_eq!(paper.controller.size_cost, 0.0);
         let nav = Method::Dense.nav();
         assert_eq!(
             (nav.supervision, nav.escape, nav.selection_mode),

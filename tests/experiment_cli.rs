@@ -317,6 +317,7 @@ fn presets_reach_results_json_and_repeat() {
     assert!((radae[1]["lambda"].as_f64().unwrap() - 1.0 / 7424.0).abs() < 1e-9);
     assert_eq!(radae[1]["denoise_steps"], 0);
     assert_eq!(radae[1]["controller"]["v2"], 2.0);
+    assert_eq!(radae[1]["controller"]["size_cost"], 6.0);
     assert!((learners[1][1]["learning_rate"].as_f64().unwrap() - 0.001).abs() < 1e-9);
     let checked: u64 = dense["runs"]
         .as_array()
