@@ -16,7 +16,7 @@
 //! | [`NavConfig`] | [`ValidNavConfig`] | [`crate::nav::NavConfigError`] |
 //! | [`CameraConfig`] | [`ValidCameraConfig`] | [`crate::camera::config::CameraConfigError`] |
 //! | [`DriverConfig`] | [`ValidDriverConfig`] | [`crate::scip::driver::DriverConfigError`] |
-//! | [`SafetyConfig`] | [`crate::safety::ValidatedConfig`] | [`crate::safety::ConfigError`] |
+//! | [`SafetyConfig`] | [`ValidSafetyConfig`] | [`crate::safety::SafetyConfigError`] |
 //!
 //! [`LearnerConfig`]: crate::learn::config::LearnerConfig
 //! [`ValidLearnerConfig`]: crate::learn::config::ValidLearnerConfig
@@ -31,6 +31,7 @@
 //! [`DriverConfig`]: crate::scip::driver::DriverConfig
 //! [`ValidDriverConfig`]: crate::scip::driver::ValidDriverConfig
 //! [`SafetyConfig`]: crate::safety::SafetyConfig
+//! [`ValidSafetyConfig`]: crate::safety::ValidSafetyConfig
 
 /// A configuration that is checked once into its valid form.
 ///
@@ -48,15 +49,4 @@ pub trait Validate {
 
     /// Checks every setting; the checked form, or the first setting found wrong.
     fn validate(self) -> Result<Self::Valid, Self::Error>;
-}
-
-// The safety layer's own check, under the shared trait (its module keeps the inherent
-// method its callers use).
-impl Validate for crate::safety::SafetyConfig {
-    type Valid = crate::safety::ValidatedConfig;
-    type Error = crate::safety::ConfigError;
-
-    fn validate(self) -> Result<Self::Valid, Self::Error> {
-        crate::safety::SafetyConfig::validate(self)
-    }
 }

@@ -11,6 +11,7 @@
 mod ros_support;
 
 use radae_nav::action::Action;
+use radae_nav::checked::Validate;
 use radae_nav::ros::msg::builtin_interfaces::Time;
 use radae_nav::ros::msg::radae_nav::{BumpEvent, MoveCommand};
 use radae_nav::ros::msg::{diagnostic_msgs, geometry_msgs, nav_msgs, rosgraph_msgs, sensor_msgs};

@@ -3,10 +3,11 @@
 //! ray cast against a few walls and posts for the scans. Not a simulator: just enough world
 //! to exercise Algorithm 1's move / bump / reverse cycle and the watchdog.
 
+use radae_nav::checked::Validate;
 use radae_nav::geometry::{normalize_angle, Pose2D, Twist};
 use radae_nav::safety::{
     CancelReason, Motion, ReverseFailure, SafetyConfig, SafetyEvent, SafetyLayer, SafetyState,
-    ScanError, Sector, Source, StartError, ValidatedConfig,
+    ScanError, Sector, Source, StartError, ValidSafetyConfig,
 };
 use radae_nav::sensors::{LaserScan, Odometry};
 use radae_nav::Action;
@@ -66,7 +67,7 @@ fn wall_ahead(x: f64) -> Obstacle {
 
 struct Harness {
     layer: SafetyLayer,
-    cfg: ValidatedConfig,
+    cfg: ValidSafetyConfig,
     /// Ground truth, which odometry reports exactly.
     pose: Pose2D,
     vel: Twist,
@@ -100,7 +101,7 @@ const ODOM_PERIOD: f64 = 0.01;
 const TICK_PERIOD: f64 = 0.02;
 
 impl Harness {
-    fn new(cfg: ValidatedConfig, world: Vec<Obstacle>) -> Self {
+    fn new(cfg: ValidSafetyConfig, world: Vec<Obstacle>) -> Self {
         let mut h = Harness {
             layer: SafetyLayer::new(cfg.clone()),
             cfg,
@@ -295,7 +296,7 @@ fn reverse_end(e: &SafetyEvent) -> bool {
 
 #[test]
 fn moves_complete_within_tolerance_under_the_limits() {
-    let cfg = ValidatedConfig::default();
+    let cfg = ValidSafetyConfig::default();
     for action in Action::ALL {
         let mut h = Harness::new(cfg.clone(), vec![]);
         h.pose = Pose2D::new(0.3, -0.2, 0.4);
@@ -343,7 +344,7 @@ fn moves_complete_within_tolerance_under_the_limits() {
 
 #[test]
 fn bump_stops_at_once_and_reverse_retraces_the_path() {
-    let cfg = ValidatedConfig::default();
+    let cfg = ValidSafetyConfig::default();
     // A wall 0.9 m ahead: a 1 m straight move cannot complete.
     let mut h = Harness::new(cfg.clone(), vec![wall_ahead(0.9)]);
     h.warm_up();
@@ -393,7 +394,7 @@ fn bump_stops_at_once_and_reverse_retraces_the_path() {
 
 #[test]
 fn reverse_undoes_the_turn_of_l_and_r() {
-    let cfg = ValidatedConfig::default();
+    let cfg = ValidSafetyConfig::default();
     for (action, y) in [(Action::Left, 0.9), (Action::Right, -0.9)] {
         // A wall parallel to x at |y| = 0.9: the 45 deg drive runs into it.
         let n = if y > 0.0 { (0.0, 1.0) } else { (0.0, -1.0) };
@@ -423,7 +424,7 @@ fn reverse_undoes_the_turn_of_l_and_r() {
 
 #[test]
 fn moves_and_reverses_hold_their_tolerances_with_actuator_lag_and_slip() {
-    let cfg = ValidatedConfig::default();
+    let cfg = ValidSafetyConfig::default();
     for action in Action::ALL {
         // Free space: the move completes.
         let mut h = Harness::new(cfg.clone(), vec![]);
@@ -475,7 +476,7 @@ fn moves_and_reverses_hold_their_tolerances_with_actuator_lag_and_slip() {
 
 #[test]
 fn bump_during_rotation_reverses_in_place() {
-    let cfg = ValidatedConfig::default();
+    let cfg = ValidSafetyConfig::default();
     // A post 0.05 m from the robot at 60 deg to the left: inside the margin.
     let b = 60f64.to_radians();
     let d = cfg.robot_radius + 0.05 + 0.05;
@@ -502,7 +503,7 @@ fn bump_during_rotation_reverses_in_place() {
 
 #[test]
 fn start_into_a_blocked_direction_bumps_before_moving() {
-    let cfg = ValidatedConfig::default();
+    let cfg = ValidSafetyConfig::default();
     // Wall so close that the forward distance is already below the stop distance.
     let x = cfg.inflated_radius() + cfg.stop_distance / 2.0;
     let mut h = Harness::new(cfg, vec![wall_ahead(x)]);
@@ -516,7 +517,7 @@ fn start_into_a_blocked_direction_bumps_before_moving() {
 
 #[test]
 fn watchdog_zeroes_velocity_within_150_ms_when_scans_stop() {
-    let cfg = ValidatedConfig::default();
+    let cfg = ValidSafetyConfig::default();
     let mut h = Harness::new(cfg.clone(), vec![]);
     h.warm_up();
     h.layer.start_move(Action::Straight).unwrap();
@@ -563,7 +564,7 @@ fn watchdog_zeroes_velocity_within_150_ms_when_scans_stop() {
 
 #[test]
 fn watchdog_zeroes_velocity_when_odometry_stops() {
-    let mut h = Harness::new(ValidatedConfig::default(), vec![]);
+    let mut h = Harness::new(ValidSafetyConfig::default(), vec![]);
     h.warm_up();
     h.layer.start_move(Action::Straight).unwrap();
     h.run_for(1.0);
@@ -582,7 +583,7 @@ fn watchdog_zeroes_velocity_when_odometry_stops() {
 
 #[test]
 fn teleop_overrides_the_learner_and_safety_overrides_teleop() {
-    let cfg = ValidatedConfig::default();
+    let cfg = ValidSafetyConfig::default();
     let x = cfg.inflated_radius() + cfg.stop_distance / 2.0;
     let mut h = Harness::new(cfg.clone(), vec![wall_ahead(x + 2.0)]);
     h.warm_up();
@@ -632,7 +633,7 @@ fn teleop_overrides_the_learner_and_safety_overrides_teleop() {
 
 #[test]
 fn a_cancelled_move_coasting_into_an_obstacle_is_stopped() {
-    let cfg = ValidatedConfig::default();
+    let cfg = ValidSafetyConfig::default();
     let mut h = Harness::new(cfg.clone(), vec![wall_ahead(0.9)]);
     h.warm_up();
     h.layer.start_move(Action::Straight).unwrap();
@@ -660,7 +661,7 @@ fn a_cancelled_move_coasting_into_an_obstacle_is_stopped() {
 
 #[test]
 fn a_bogus_future_stamp_cannot_keep_the_watchdog_fresh() {
-    let mut h = Harness::new(ValidatedConfig::default(), vec![]);
+    let mut h = Harness::new(ValidSafetyConfig::default(), vec![]);
     h.warm_up();
     h.layer.start_move(Action::Straight).unwrap();
     h.run_for(0.5);
@@ -680,7 +681,7 @@ fn a_bogus_future_stamp_cannot_keep_the_watchdog_fresh() {
 
 #[test]
 fn rejected_scans_are_counted_and_do_not_feed_the_watchdog() {
-    let mut h = Harness::new(ValidatedConfig::default(), vec![]);
+    let mut h = Harness::new(ValidSafetyConfig::default(), vec![]);
     h.warm_up();
     h.scans_on = false;
     let mut bad = h.scan();
@@ -705,7 +706,7 @@ fn rejected_scans_are_counted_and_do_not_feed_the_watchdog() {
 }
 
 /// A 360 deg laser at the centre and a rear sector: the reverse is supervised behind.
-fn rear_config() -> ValidatedConfig {
+fn rear_config() -> ValidSafetyConfig {
     SafetyConfig {
         laser_pose: Pose2D::new(0.0, 0.0, 0.0),
         rear_sector: Some(Sector::from_degrees(90.0, 270.0)),
@@ -797,14 +798,14 @@ fn stuck_reverse_times_out() {
 
 #[test]
 fn busy_and_no_odometry_are_refused() {
-    let mut layer = SafetyLayer::new(ValidatedConfig::default());
+    let mut layer = SafetyLayer::new(ValidSafetyConfig::default());
     assert_eq!(
         layer.start_move(Action::Straight),
         Err(StartError::NoOdometry)
     );
     assert_eq!(layer.state(), SafetyState::Stale);
     assert_eq!(layer.tick(0.0), Twist::ZERO);
-    let mut h = Harness::new(ValidatedConfig::default(), vec![]);
+    let mut h = Harness::new(ValidSafetyConfig::default(), vec![]);
     h.warm_up();
     h.layer.start_move(Action::Straight).unwrap();
     assert!(matches!(
@@ -834,7 +835,7 @@ fn box_world() -> Vec<Obstacle> {
 #[test]
 fn random_moves_keep_the_margin_and_every_reverse_ends_near_the_safe_pose() {
     use rand::{Rng, SeedableRng};
-    let cfg = ValidatedConfig::default();
+    let cfg = ValidSafetyConfig::default();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let mut h = Harness::new(cfg.clone(), box_world());
     h.warm_up();
@@ -902,7 +903,7 @@ fn random_moves_keep_the_margin_and_every_reverse_ends_near_the_safe_pose() {
 
 #[test]
 fn recovery_turn_rotates_in_place_without_driving() {
-    let cfg = ValidatedConfig::default();
+    let cfg = ValidSafetyConfig::default();
     // A wall 0.45 m ahead: every move would bump, a turn in place must not.
     let mut h = Harness::new(cfg.clone(), vec![wall_ahead(0.7)]);
     h.warm_up();

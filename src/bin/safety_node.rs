@@ -11,6 +11,7 @@
 //! Parameters: every field of [`radae_nav::safety::SafetyConfig`] by name (e.g.
 //! `stop_distance`, `straight_sector.min`), `recovery_angle` (rad), `diagnostics_period` (s).
 
+use radae_nav::checked::Validate;
 use radae_nav::geometry::Twist;
 use radae_nav::ros::msg::radae_nav::{BumpEvent, MoveCommand, MoveLabels, MoveStatus};
 use radae_nav::ros::msg::{diagnostic_msgs, geometry_msgs, nav_msgs, sensor_msgs};

@@ -8,7 +8,7 @@
 use crate::action::Action;
 use crate::geometry::Pose2D;
 use crate::preprocess::Observation;
-use crate::safety::{CorridorLabels, SafetyEvent, SafetyLayer, ValidatedConfig};
+use crate::safety::{CorridorLabels, SafetyEvent, SafetyLayer, ValidSafetyConfig};
 use crate::sensors::{LaserScan, Odometry, RgbFrame};
 use crate::sim::{GroundTruth, Simulator};
 
@@ -85,7 +85,7 @@ pub struct SimDriver {
 
 impl SimDriver {
     /// Couples a simulator with a safety layer and feeds it a first scan and odometry.
-    pub fn new(sim: Simulator, safety: ValidatedConfig) -> Self {
+    pub fn new(sim: Simulator, safety: ValidSafetyConfig) -> Self {
         let mut d = SimDriver {
             sim,
             safety: SafetyLayer::new(safety),

@@ -16,7 +16,7 @@ use crate::nav::metrics::{windows, WINDOW};
 use crate::nav::select::SelectionRule;
 use crate::nav::{Choice, NavConfig, Navigator};
 use crate::preprocess::Observation;
-use crate::safety::{SafetyConfig, ValidatedConfig};
+use crate::safety::{SafetyConfig, ValidSafetyConfig};
 use crate::sim::{Simulator, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -40,7 +40,7 @@ pub struct RunSpec {
     /// Episodes.
     pub episodes: usize,
     /// Safety layer settings.
-    pub safety: ValidatedConfig,
+    pub safety: ValidSafetyConfig,
     /// Navigation loop settings.
     pub nav: NavConfig,
     /// The method the learner is built for, and its overrides.
@@ -305,7 +305,7 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
 }
 
 /// The safety settings the experiment uses: the layer's defaults.
-pub fn default_safety() -> ValidatedConfig {
+pub fn default_safety() -> ValidSafetyConfig {
     SafetyConfig::default()
         .validate()
         .expect("the default safety configuration is valid")

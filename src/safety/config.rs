@@ -1,9 +1,10 @@
-//! Safety-layer configuration, validated once into [`ValidatedConfig`] before anything runs.
+//! Safety-layer configuration, validated once into [`ValidSafetyConfig`] before anything runs.
 //!
 //! Units are SI (metres, seconds, radians); frames follow REP 103 (x forward, y left,
 //! angles counter-clockwise). Defaults describe the paper's robot (section 5): a 40 Hz
 //! Hokuyo mounted at the front, discrete moves of delta = 1 m.
 
+use crate::checked::Validate;
 use crate::geometry::Pose2D;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -65,7 +66,7 @@ impl Sector {
 }
 
 /// Safety-layer parameters as read from a file or the ROS parameter server. Not usable until
-/// [`SafetyConfig::validate`] turns it into a [`ValidatedConfig`].
+/// [`Validate::validate`] turns it into a [`ValidSafetyConfig`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SafetyConfig {
@@ -191,7 +192,7 @@ impl Default for SafetyConfig {
 
 /// One rejected configuration value.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ConfigIssue {
+pub struct SafetyConfigIssue {
     /// The offending field.
     pub field: &'static str,
     /// What is wrong with it.
@@ -200,12 +201,12 @@ pub struct ConfigIssue {
 
 /// Every problem found in a [`SafetyConfig`], reported together so one edit fixes them all.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ConfigError {
+pub struct SafetyConfigError {
     /// The rejected values, in field order.
-    pub issues: Vec<ConfigIssue>,
+    pub issues: Vec<SafetyConfigIssue>,
 }
 
-impl fmt::Display for ConfigError {
+impl fmt::Display for SafetyConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "invalid safety config:")?;
         for i in &self.issues {
@@ -215,24 +216,24 @@ impl fmt::Display for ConfigError {
     }
 }
 
-impl std::error::Error for ConfigError {}
+impl std::error::Error for SafetyConfigError {}
 
-/// A [`SafetyConfig`] that passed [`SafetyConfig::validate`]. Only obtainable through it, so
+/// A [`SafetyConfig`] that passed [`Validate::validate`]. Only obtainable through it, so
 /// every component built from one may rely on the checked invariants. Read-only.
 /// Serialises as the plain [`SafetyConfig`] (for run logs); deserialise a `SafetyConfig` and
 /// validate it to get one back.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(transparent)]
-pub struct ValidatedConfig(SafetyConfig);
+pub struct ValidSafetyConfig(SafetyConfig);
 
-impl Deref for ValidatedConfig {
+impl Deref for ValidSafetyConfig {
     type Target = SafetyConfig;
     fn deref(&self) -> &SafetyConfig {
         &self.0
     }
 }
 
-impl Default for ValidatedConfig {
+impl Default for ValidSafetyConfig {
     fn default() -> Self {
         SafetyConfig::default()
             .validate()
@@ -240,7 +241,7 @@ impl Default for ValidatedConfig {
     }
 }
 
-impl ValidatedConfig {
+impl ValidSafetyConfig {
     /// The distance needed to stop from `speed` at `brake_deceleration`, plus one scan
     /// period of travel (the obstacle may appear just after a scan).
     pub fn stopping_allowance(&self, speed: f64) -> f64 {
@@ -267,171 +268,184 @@ impl ValidatedConfig {
     }
 }
 
-impl SafetyConfig {
+impl Validate for SafetyConfig {
+    type Valid = ValidSafetyConfig;
+    type Error = SafetyConfigError;
+
     /// Checks every value; returns the validated config or all the problems found.
-    pub fn validate(self) -> Result<ValidatedConfig, ConfigError> {
+    fn validate(self) -> Result<ValidSafetyConfig, SafetyConfigError> {
         let mut issues = Vec::new();
         let mut bad = |field: &'static str, reason: String| {
-            issues.push(ConfigIssue { field, reason });
+            issues.push(SafetyConfigIssue { field, reason });
         };
-        let c = &self;
-        let positive: [(&'static str, f64); 21] = [
-            ("robot_radius", c.robot_radius),
-            ("stop_distance", c.stop_distance),
-            ("brake_deceleration", c.brake_deceleration),
-            ("scan_period", c.scan_period),
-            ("watchdog_timeout", c.watchdog_timeout),
-            ("teleop_timeout", c.teleop_timeout),
-            ("max_linear_speed", c.max_linear_speed),
-            ("max_angular_speed", c.max_angular_speed),
-            ("max_linear_accel", c.max_linear_accel),
-            ("max_angular_accel", c.max_angular_accel),
-            ("reverse_speed", c.reverse_speed),
-            ("move_delta", c.move_delta),
-            ("turn_angle", c.turn_angle),
-            ("goal_tolerance", c.goal_tolerance),
-            ("goal_angle_tolerance", c.goal_angle_tolerance),
-            ("reverse_position_tolerance", c.reverse_position_tolerance),
-            ("reverse_heading_tolerance", c.reverse_heading_tolerance),
-            ("reverse_timeout", c.reverse_timeout),
-            ("move_timeout", c.move_timeout),
-            ("path_spacing", c.path_spacing),
-            ("near_miss_bin_width", c.near_miss_bin_width),
-        ];
-        for (field, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                bad(field, format!("must be finite and > 0, got {v}"));
-            }
-        }
-        let non_negative = [
-            ("margin", c.margin),
-            ("hysteresis", c.hysteresis),
-            ("settle_timeout", c.settle_timeout),
-        ];
-        for (field, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                bad(field, format!("must be finite and >= 0, got {v}"));
-            }
-        }
-        let lp = c.laser_pose;
-        if !(lp.x.is_finite() && lp.y.is_finite() && lp.theta.is_finite()) {
-            bad("laser_pose", format!("must be finite, got {lp:?}"));
-        }
-        if !(c.turn_stop_distance.is_finite() && c.turn_stop_distance >= -c.margin) {
-            bad(
-                "turn_stop_distance",
-                format!(
-                    "must be finite and >= -margin ({}), got {}",
-                    -c.margin, c.turn_stop_distance
-                ),
-            );
-        }
-        let mut sector = |field: &'static str, s: &Sector| {
-            let w = s.max - s.min;
-            if !(s.min.is_finite() && s.max.is_finite() && w > 0.0 && w <= 2.0 * PI + 1e-9) {
-                bad(
-                    field,
-                    format!(
-                        "needs min < max and max - min <= 2 pi (radians), got [{}, {}]",
-                        s.min, s.max
-                    ),
-                );
-            }
-        };
-        sector("straight_sector", &c.straight_sector);
-        sector("turn_sector", &c.turn_sector);
-        if let Some(r) = &c.rear_sector {
-            sector("rear_sector", r);
-        }
-        if c.min_consecutive_beams == 0 {
-            bad("min_consecutive_beams", "must be >= 1".into());
-        }
-        if c.near_miss_bins == 0 {
-            bad("near_miss_bins", "must be >= 1".into());
-        }
-        if c.turn_angle > PI {
-            bad("turn_angle", format!("must be <= pi, got {}", c.turn_angle));
-        }
-        if c.reverse_speed > c.max_linear_speed {
-            bad(
-                "reverse_speed",
-                format!(
-                    "must not exceed max_linear_speed ({}), got {}",
-                    c.max_linear_speed, c.reverse_speed
-                ),
-            );
-        }
-        // The checks below combine fields; only meaningful when those are themselves sane.
-        let sane = |v: f64| v.is_finite() && v > 0.0;
-        if sane(c.scan_period) && sane(c.watchdog_timeout) && c.watchdog_timeout <= c.scan_period {
-            bad(
-                "watchdog_timeout",
-                format!(
-                    "must exceed one scan period ({} s) or it trips between scans, got {}",
-                    c.scan_period, c.watchdog_timeout
-                ),
-            );
-        }
-        if sane(c.goal_tolerance) && c.goal_tolerance >= c.reverse_position_tolerance {
-            bad(
-                "goal_tolerance",
-                "must be below reverse_position_tolerance so a reverse can meet it".into(),
-            );
-        }
-        if sane(c.goal_angle_tolerance) && c.goal_angle_tolerance >= c.reverse_heading_tolerance {
-            bad(
-                "goal_angle_tolerance",
-                "must be below reverse_heading_tolerance so a reverse can meet it".into(),
-            );
-        }
-        if sane(c.brake_deceleration) && sane(c.scan_period) && sane(c.max_linear_speed) {
-            let v = c.max_linear_speed;
-            let need = v * v / (2.0 * c.brake_deceleration) + v * c.scan_period;
-            if c.stop_distance < need {
-                bad(
-                    "stop_distance",
-                    format!(
-                        "{} m cannot stop in time: braking from {v} m/s at {} m/s^2 plus one \
-                         scan of travel needs {need:.4} m",
-                        c.stop_distance, c.brake_deceleration
-                    ),
-                );
-            }
-        }
-        if sane(c.move_delta)
-            && sane(c.reverse_speed)
-            && sane(c.max_angular_speed)
-            && sane(c.reverse_timeout)
-        {
-            // The fastest conceivable reverse of a whole move, without accelerating.
-            let least = c.move_delta / c.reverse_speed + c.turn_angle / c.max_angular_speed;
-            if c.reverse_timeout < least + c.settle_timeout {
-                bad(
-                    "reverse_timeout",
-                    format!(
-                        "{} s is shorter than the {:.2} s a full reverse needs at least",
-                        c.reverse_timeout,
-                        least + c.settle_timeout
-                    ),
-                );
-            }
-        }
-        if sane(c.move_delta) && sane(c.max_linear_speed) && sane(c.move_timeout) {
-            let least = c.move_delta / c.max_linear_speed + c.turn_angle / c.max_angular_speed;
-            if c.move_timeout < least {
-                bad(
-                    "move_timeout",
-                    format!(
-                        "{} s is shorter than the {least:.2} s a move needs at least",
-                        c.move_timeout
-                    ),
-                );
-            }
-        }
+        check_fields(&self, &mut bad);
+        check_combinations(&self, &mut bad);
         if issues.is_empty() {
-            Ok(ValidatedConfig(self))
+            Ok(ValidSafetyConfig(self))
         } else {
-            Err(ConfigError { issues })
+            Err(SafetyConfigError { issues })
+        }
+    }
+}
+
+/// The checks of one field each (ranges, finiteness, counts), in field order.
+fn check_fields(c: &SafetyConfig, bad: &mut impl FnMut(&'static str, String)) {
+    let positive: [(&'static str, f64); 21] = [
+        ("robot_radius", c.robot_radius),
+        ("stop_distance", c.stop_distance),
+        ("brake_deceleration", c.brake_deceleration),
+        ("scan_period", c.scan_period),
+        ("watchdog_timeout", c.watchdog_timeout),
+        ("teleop_timeout", c.teleop_timeout),
+        ("max_linear_speed", c.max_linear_speed),
+        ("max_angular_speed", c.max_angular_speed),
+        ("max_linear_accel", c.max_linear_accel),
+        ("max_angular_accel", c.max_angular_accel),
+        ("reverse_speed", c.reverse_speed),
+        ("move_delta", c.move_delta),
+        ("turn_angle", c.turn_angle),
+        ("goal_tolerance", c.goal_tolerance),
+        ("goal_angle_tolerance", c.goal_angle_tolerance),
+        ("reverse_position_tolerance", c.reverse_position_tolerance),
+        ("reverse_heading_tolerance", c.reverse_heading_tolerance),
+        ("reverse_timeout", c.reverse_timeout),
+        ("move_timeout", c.move_timeout),
+        ("path_spacing", c.path_spacing),
+        ("near_miss_bin_width", c.near_miss_bin_width),
+    ];
+    for (field, v) in positive {
+        if !(v.is_finite() && v > 0.0) {
+            bad(field, format!("must be finite and > 0, got {v}"));
+        }
+    }
+    let non_negative = [
+        ("margin", c.margin),
+        ("hysteresis", c.hysteresis),
+        ("settle_timeout", c.settle_timeout),
+    ];
+    for (field, v) in non_negative {
+        if !(v.is_finite() && v >= 0.0) {
+            bad(field, format!("must be finite and >= 0, got {v}"));
+        }
+    }
+    let lp = c.laser_pose;
+    if !(lp.x.is_finite() && lp.y.is_finite() && lp.theta.is_finite()) {
+        bad("laser_pose", format!("must be finite, got {lp:?}"));
+    }
+    if !(c.turn_stop_distance.is_finite() && c.turn_stop_distance >= -c.margin) {
+        bad(
+            "turn_stop_distance",
+            format!(
+                "must be finite and >= -margin ({}), got {}",
+                -c.margin, c.turn_stop_distance
+            ),
+        );
+    }
+    let mut sector = |field: &'static str, s: &Sector| {
+        let w = s.max - s.min;
+        if !(s.min.is_finite() && s.max.is_finite() && w > 0.0 && w <= 2.0 * PI + 1e-9) {
+            bad(
+                field,
+                format!(
+                    "needs min < max and max - min <= 2 pi (radians), got [{}, {}]",
+                    s.min, s.max
+                ),
+            );
+        }
+    };
+    sector("straight_sector", &c.straight_sector);
+    sector("turn_sector", &c.turn_sector);
+    if let Some(r) = &c.rear_sector {
+        sector("rear_sector", r);
+    }
+    if c.min_consecutive_beams == 0 {
+        bad("min_consecutive_beams", "must be >= 1".into());
+    }
+    if c.near_miss_bins == 0 {
+        bad("near_miss_bins", "must be >= 1".into());
+    }
+    if c.turn_angle > PI {
+        bad("turn_angle", format!("must be <= pi, got {}", c.turn_angle));
+    }
+    if c.reverse_speed > c.max_linear_speed {
+        bad(
+            "reverse_speed",
+            format!(
+                "must not exceed max_linear_speed ({}), got {}",
+                c.max_linear_speed, c.reverse_speed
+            ),
+        );
+    }
+}
+
+/// The checks that combine fields (stopping in time, reachable tolerances, long enough
+/// timeouts), after [`check_fields`].
+fn check_combinations(c: &SafetyConfig, bad: &mut impl FnMut(&'static str, String)) {
+    // The checks below combine fields; only meaningful when those are themselves sane.
+    let sane = |v: f64| v.is_finite() && v > 0.0;
+    if sane(c.scan_period) && sane(c.watchdog_timeout) && c.watchdog_timeout <= c.scan_period {
+        bad(
+            "watchdog_timeout",
+            format!(
+                "must exceed one scan period ({} s) or it trips between scans, got {}",
+                c.scan_period, c.watchdog_timeout
+            ),
+        );
+    }
+    if sane(c.goal_tolerance) && c.goal_tolerance >= c.reverse_position_tolerance {
+        bad(
+            "goal_tolerance",
+            "must be below reverse_position_tolerance so a reverse can meet it".into(),
+        );
+    }
+    if sane(c.goal_angle_tolerance) && c.goal_angle_tolerance >= c.reverse_heading_tolerance {
+        bad(
+            "goal_angle_tolerance",
+            "must be below reverse_heading_tolerance so a reverse can meet it".into(),
+        );
+    }
+    if sane(c.brake_deceleration) && sane(c.scan_period) && sane(c.max_linear_speed) {
+        let v = c.max_linear_speed;
+        let need = v * v / (2.0 * c.brake_deceleration) + v * c.scan_period;
+        if c.stop_distance < need {
+            bad(
+                "stop_distance",
+                format!(
+                    "{} m cannot stop in time: braking from {v} m/s at {} m/s^2 plus one \
+                         scan of travel needs {need:.4} m",
+                    c.stop_distance, c.brake_deceleration
+                ),
+            );
+        }
+    }
+    if sane(c.move_delta)
+        && sane(c.reverse_speed)
+        && sane(c.max_angular_speed)
+        && sane(c.reverse_timeout)
+    {
+        // The fastest conceivable reverse of a whole move, without accelerating.
+        let least = c.move_delta / c.reverse_speed + c.turn_angle / c.max_angular_speed;
+        if c.reverse_timeout < least + c.settle_timeout {
+            bad(
+                "reverse_timeout",
+                format!(
+                    "{} s is shorter than the {:.2} s a full reverse needs at least",
+                    c.reverse_timeout,
+                    least + c.settle_timeout
+                ),
+            );
+        }
+    }
+    if sane(c.move_delta) && sane(c.max_linear_speed) && sane(c.move_timeout) {
+        let least = c.move_delta / c.max_linear_speed + c.turn_angle / c.max_angular_speed;
+        if c.move_timeout < least {
+            bad(
+                "move_timeout",
+                format!(
+                    "{} s is shorter than the {least:.2} s a move needs at least",
+                    c.move_timeout
+                ),
+            );
         }
     }
 }
@@ -442,7 +456,7 @@ mod tests {
 
     #[test]
     fn defaults_are_valid_and_match_the_brief() {
-        let c = ValidatedConfig::default();
+        let c = ValidSafetyConfig::default();
         assert_eq!(c.robot_radius, 0.25);
         assert_eq!(c.laser_pose, Pose2D::new(0.2, 0.0, 0.0));
         assert!((c.watchdog_timeout - 0.075).abs() < 1e-12);

@@ -10,7 +10,7 @@
 //! `turn_stop_distance`, as the detector checks during the turn. Nothing else is learnt from
 //! the laser: it stays a bump sensor, now asked about three moves instead of one.
 
-use super::config::ValidatedConfig;
+use super::config::ValidSafetyConfig;
 use super::detector::{nearest_among, BaseBeam, Motion};
 use crate::action::{Action, NUM_ACTIONS};
 use crate::learn::Labels;
@@ -56,6 +56,7 @@ fn rotated(beams: &[BaseBeam], phi: f64) -> Vec<BaseBeam> {
 /// ```
 /// use radae_nav::safety::corridor::corridor_labels;
 /// use radae_nav::safety::detector::BaseBeam;
+/// use radae_nav::checked::Validate;
 /// use radae_nav::safety::SafetyConfig;
 /// let cfg = SafetyConfig::default().validate().unwrap();
 /// // A wall 0.8 m ahead across the whole front: along the diagonals it is 1.13 m away,
@@ -69,7 +70,7 @@ fn rotated(beams: &[BaseBeam], phi: f64) -> Vec<BaseBeam> {
 /// let v = corridor_labels(&cfg, &beams, 0.0);
 /// assert_eq!(v.free, [false, false, false]);
 /// ```
-pub fn corridor_labels(cfg: &ValidatedConfig, beams: &[BaseBeam], stamp: f64) -> CorridorLabels {
+pub fn corridor_labels(cfg: &ValidSafetyConfig, beams: &[BaseBeam], stamp: f64) -> CorridorLabels {
     let need = cfg.move_delta + cfg.stop_distance;
     let mut free = [false; NUM_ACTIONS];
     let mut clearance = [f64::INFINITY; NUM_ACTIONS];
@@ -108,9 +109,10 @@ pub fn corridor_labels(cfg: &ValidatedConfig, beams: &[BaseBeam], stamp: f64) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::checked::Validate;
     use crate::safety::SafetyConfig;
 
-    fn cfg() -> ValidatedConfig {
+    fn cfg() -> ValidSafetyConfig {
         SafetyConfig::default().validate().unwrap()
     }
 

@@ -27,7 +27,7 @@
 //! A scan whose angle fields disagree with its length, or with an empty `ranges` array, or
 //! with nonsensical limits, or without a single valid beam, is rejected as a [`ScanError`].
 
-use super::config::{Sector, ValidatedConfig};
+use super::config::{Sector, ValidSafetyConfig};
 use crate::action::Action;
 use crate::sensors::LaserScan;
 use serde::{Deserialize, Serialize};
@@ -306,7 +306,7 @@ impl BeamTable {
 /// Reads a scan's beams per REP 117 into the base frame; `out` is cleared first. Returns the
 /// number of valid beams. Assumes a scan that passed [`validate_scan`].
 pub fn beams_in_base_frame(
-    cfg: &ValidatedConfig,
+    cfg: &ValidSafetyConfig,
     scan: &LaserScan,
     out: &mut Vec<BaseBeam>,
 ) -> usize {
@@ -315,7 +315,7 @@ pub fn beams_in_base_frame(
 
 /// [`beams_in_base_frame`] with a reusable [`BeamTable`].
 pub fn beams_with_table(
-    cfg: &ValidatedConfig,
+    cfg: &ValidSafetyConfig,
     scan: &LaserScan,
     table: &mut BeamTable,
     out: &mut Vec<BaseBeam>,
@@ -357,7 +357,7 @@ pub fn beams_with_table(
 }
 
 /// The sector a motion checks, `None` if it checks nothing.
-fn sector_of(cfg: &ValidatedConfig, motion: Motion) -> Option<Sector> {
+fn sector_of(cfg: &ValidSafetyConfig, motion: Motion) -> Option<Sector> {
     match motion {
         Motion::Forward => Some(cfg.straight_sector),
         Motion::Backward => cfg.rear_sector,
@@ -372,7 +372,7 @@ fn sector_of(cfg: &ValidatedConfig, motion: Motion) -> Option<Sector> {
 /// out of the path count as +inf); the smallest such value wins. Invalid beams are skipped, so
 /// they neither extend nor break a window.
 pub fn nearest_among(
-    cfg: &ValidatedConfig,
+    cfg: &ValidSafetyConfig,
     beams: &[BaseBeam],
     motion: Motion,
 ) -> Option<Proximity> {
@@ -426,7 +426,7 @@ pub fn nearest_among(
 /// Stateless core: the robust nearest return for `motion` (see [`nearest_among`]), plus the
 /// number of valid beams. Assumes a scan that passed [`validate_scan`].
 pub fn nearest_in_path(
-    cfg: &ValidatedConfig,
+    cfg: &ValidSafetyConfig,
     scan: &LaserScan,
     motion: Motion,
 ) -> (Option<Proximity>, usize) {
@@ -441,7 +441,7 @@ pub fn nearest_in_path(
 /// All motions are evaluated on every scan, so a motion's state is known before it starts.
 #[derive(Debug, Clone)]
 pub struct BumpDetector {
-    cfg: ValidatedConfig,
+    cfg: ValidSafetyConfig,
     blocked: [bool; 4],
     last: Option<ScanReading>,
     /// Reused per scan to avoid an allocation at 40 Hz; the last accepted scan's beams
@@ -453,7 +453,7 @@ pub struct BumpDetector {
 
 impl BumpDetector {
     /// A detector with every motion clear.
-    pub fn new(cfg: ValidatedConfig) -> Self {
+    pub fn new(cfg: ValidSafetyConfig) -> Self {
         BumpDetector {
             cfg,
             blocked: [false; 4],
@@ -525,7 +525,7 @@ impl BumpDetector {
     }
 
     /// The configuration in use.
-    pub fn config(&self) -> &ValidatedConfig {
+    pub fn config(&self) -> &ValidSafetyConfig {
         &self.cfg
     }
 }
@@ -533,6 +533,7 @@ impl BumpDetector {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::checked::Validate;
     use crate::geometry::Pose2D;
     use crate::safety::config::SafetyConfig;
     use std::f64::consts::PI;
@@ -568,12 +569,12 @@ mod tests {
     }
 
     fn det() -> BumpDetector {
-        BumpDetector::new(ValidatedConfig::default())
+        BumpDetector::new(ValidSafetyConfig::default())
     }
 
     /// Laser range at laser bearing 0 for which the forward distance is `d` (default mount).
     fn ahead_range(d: f64) -> f32 {
-        let c = ValidatedConfig::default();
+        let c = ValidSafetyConfig::default();
         (d + c.inflated_radius() - c.laser_pose.x) as f32
     }
 
@@ -581,7 +582,7 @@ mod tests {
     fn obstacle_straight_ahead_distance_is_footprint_aware() {
         let mut s = open_scan();
         patch(&mut s, 0.0, 1.15, 9);
-        let (p, _) = nearest_in_path(&ValidatedConfig::default(), &s, Motion::Forward);
+        let (p, _) = nearest_in_path(&ValidSafetyConfig::default(), &s, Motion::Forward);
         let p = p.unwrap();
         // Laser at x = 0.2: the point is at x = 1.35; the inflated disc (0.35) reaches it
         // after 1.0 m.
@@ -591,7 +592,7 @@ mod tests {
 
     #[test]
     fn stop_distance_boundary() {
-        let cfg = ValidatedConfig::default();
+        let cfg = ValidSafetyConfig::default();
         for (d, expect) in [
             (cfg.stop_distance - 0.01, true),
             (cfg.stop_distance - 1e-4, true),
@@ -612,7 +613,7 @@ mod tests {
         // A small post 0.05 m from the robot's inflated edge, put at every base bearing the
         // laser can see, 1 deg apart. It must block Forward exactly when it is in the
         // straight sector and inside the corridor, computed independently here.
-        let cfg = ValidatedConfig::default();
+        let cfg = ValidSafetyConfig::default();
         let r_inf = cfg.inflated_radius();
         for deg in -180..180 {
             let b = (deg as f64).to_radians();
@@ -645,7 +646,7 @@ mod tests {
 
     #[test]
     fn turn_sectors_and_disc_clearance() {
-        let cfg = ValidatedConfig::default();
+        let cfg = ValidSafetyConfig::default();
         // Something 0.03 m inside the margin at base bearing +60 deg (left-front).
         let b = 60f64.to_radians();
         let rho = cfg.inflated_radius() - 0.03;
@@ -765,7 +766,7 @@ mod tests {
     fn every_bearing_in_and_out_of_the_turn_sectors() {
         // A post inside the margin (0.02 m from the robot) at every base bearing the laser
         // sees: a turn blocks exactly when the bearing is in its sector.
-        let cfg = ValidatedConfig::default();
+        let cfg = ValidSafetyConfig::default();
         let left = cfg.turn_sector_for(true);
         let right = cfg.turn_sector_for(false);
         for deg in -180..180 {
@@ -814,7 +815,7 @@ mod tests {
         }
 
         /// Per-beam path distance computed directly, for comparison.
-        fn raw_min(cfg: &ValidatedConfig, s: &LaserScan, m: Motion) -> Option<f64> {
+        fn raw_min(cfg: &ValidSafetyConfig, s: &LaserScan, m: Motion) -> Option<f64> {
             let mut beams = Vec::new();
             beams_in_base_frame(cfg, s, &mut beams);
             let sector = sector_of(cfg, m)?;
@@ -845,7 +846,7 @@ mod tests {
                     ranges,
                     ..LaserScan::default()
                 };
-                let cfg = ValidatedConfig::default();
+                let cfg = ValidSafetyConfig::default();
                 let one = SafetyConfig { min_consecutive_beams: 1, ..SafetyConfig::default() }
                     .validate()
                     .unwrap();
@@ -886,7 +887,7 @@ mod tests {
 
     #[test]
     fn hysteresis_latches_until_clearly_clear() {
-        let cfg = ValidatedConfig::default();
+        let cfg = ValidSafetyConfig::default();
         let mut d = det();
         let at = |dist: f64| {
             let mut s = open_scan();

@@ -11,7 +11,7 @@
 //! the recorded positions to the last safe position (pure pursuit on the robot's rear), then
 //! rotates back to the last safe heading.
 
-use super::config::ValidatedConfig;
+use super::config::ValidSafetyConfig;
 use super::control::{braking_speed, RateLimiter};
 use super::detector::{BumpEvent, Motion, Proximity};
 use crate::action::Action;
@@ -83,7 +83,7 @@ fn record_pose(path: &mut Vec<Pose2D>, pose: Pose2D, spacing: f64) {
 /// Executes one discrete move, closed loop on odometry, recording its path.
 #[derive(Debug, Clone)]
 pub struct MoveExecutor {
-    cfg: ValidatedConfig,
+    cfg: ValidSafetyConfig,
     action: Action,
     start: Pose2D,
     start_time: Option<f64>,
@@ -95,7 +95,7 @@ pub struct MoveExecutor {
     limiter: RateLimiter,
 }
 
-fn limiter_for(cfg: &ValidatedConfig) -> RateLimiter {
+fn limiter_for(cfg: &ValidSafetyConfig) -> RateLimiter {
     RateLimiter::new(
         cfg.max_linear_accel,
         cfg.max_angular_accel,
@@ -107,7 +107,7 @@ fn limiter_for(cfg: &ValidatedConfig) -> RateLimiter {
 impl MoveExecutor {
     /// A move of `action` from `start` (the last safe pose). The clock for `move_timeout`
     /// starts at the first tick.
-    pub fn new(cfg: &ValidatedConfig, action: Action, start: Pose2D) -> Self {
+    pub fn new(cfg: &ValidSafetyConfig, action: Action, start: Pose2D) -> Self {
         let phase = match action {
             Action::Straight => MovePhase::Drive {
                 origin: start,
@@ -135,7 +135,7 @@ impl MoveExecutor {
 
     /// A rotation in place by `angle` from `start`, with no drive: the recovery turn of
     /// [`SafetyLayer::start_recovery_turn`](super::SafetyLayer::start_recovery_turn).
-    pub fn turn_in_place(cfg: &ValidatedConfig, angle: f64, start: Pose2D) -> Self {
+    pub fn turn_in_place(cfg: &ValidSafetyConfig, angle: f64, start: Pose2D) -> Self {
         let action = if angle >= 0.0 {
             Action::Left
         } else {
@@ -343,7 +343,7 @@ enum ReversePhase {
 /// Reverses to the last safe pose by retracing a recorded path backwards.
 #[derive(Debug, Clone)]
 pub struct ReverseExecutor {
-    cfg: ValidatedConfig,
+    cfg: ValidSafetyConfig,
     target: Pose2D,
     path: Vec<Pose2D>,
     waypoints: Vec<(f64, f64)>,
@@ -359,7 +359,7 @@ pub struct ReverseExecutor {
 impl ReverseExecutor {
     /// A reverse along `path` (first pose: the last safe pose) starting at `now` (the bump).
     /// The robot is assumed commanded to zero already.
-    pub fn new(cfg: &ValidatedConfig, path: Vec<Pose2D>, now: f64) -> Self {
+    pub fn new(cfg: &ValidSafetyConfig, path: Vec<Pose2D>, now: f64) -> Self {
         let target = path.first().copied().unwrap_or_default();
         let mut limiter = RateLimiter::new(
             cfg.max_linear_accel,
@@ -576,7 +576,7 @@ mod tests {
 
     /// Perfect unicycle: integrates commands exactly; returns the final odometry.
     fn run_move(action: Action, dt: f64) -> (Odometry, MoveStatus, f64) {
-        let cfg = ValidatedConfig::default();
+        let cfg = ValidSafetyConfig::default();
         let mut ex = MoveExecutor::new(&cfg, action, Pose2D::default());
         let mut odom = Odometry::default();
         let mut t = 0.0;
@@ -619,7 +619,7 @@ mod tests {
 
     #[test]
     fn reverse_of_an_empty_path_finishes_in_place() {
-        let cfg = ValidatedConfig::default();
+        let cfg = ValidSafetyConfig::default();
         let start = Pose2D::new(1.0, 2.0, 0.5);
         let mut r = ReverseExecutor::new(&cfg, vec![start], 0.0);
         let odom = Odometry {
@@ -635,7 +635,7 @@ mod tests {
 
     #[test]
     fn reverse_times_out() {
-        let cfg = ValidatedConfig::default();
+        let cfg = ValidSafetyConfig::default();
         let path = vec![Pose2D::default(), Pose2D::new(0.5, 0.0, 0.0)];
         let mut r = ReverseExecutor::new(&cfg, path, 0.0);
         // Odometry frozen: the robot never gets anywhere.

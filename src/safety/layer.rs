@@ -18,6 +18,7 @@
 //! Events ([`SafetyEvent`]) are queued and taken with [`SafetyLayer::take_events`].
 //!
 //! ```
+//! use radae_nav::checked::Validate;
 //! use radae_nav::safety::{SafetyConfig, SafetyEvent, SafetyLayer};
 //! use radae_nav::sensors::{LaserScan, Odometry};
 //! use radae_nav::Action;
@@ -44,7 +45,7 @@
 //! assert!(matches!(layer.take_events()[0], SafetyEvent::MoveStarted { .. }));
 //! ```
 
-use super::config::ValidatedConfig;
+use super::config::ValidSafetyConfig;
 use super::control::RateLimiter;
 use super::detector::{BumpDetector, BumpEvent, Motion, ScanError, ScanReading};
 use super::diagnostics::Diagnostics;
@@ -181,7 +182,7 @@ enum Mode {
 /// the velocity mux live (see the module documentation).
 #[derive(Debug, Clone)]
 pub struct SafetyLayer {
-    cfg: ValidatedConfig,
+    cfg: ValidSafetyConfig,
     detector: BumpDetector,
     watchdog: Watchdog,
     teleop: TeleopInput,
@@ -200,7 +201,7 @@ pub struct SafetyLayer {
 
 impl SafetyLayer {
     /// A layer at rest, stale until the first scan and odometry arrive.
-    pub fn new(cfg: ValidatedConfig) -> Self {
+    pub fn new(cfg: ValidSafetyConfig) -> Self {
         SafetyLayer {
             detector: BumpDetector::new(cfg.clone()),
             watchdog: Watchdog::new(cfg.watchdog_timeout),
@@ -226,7 +227,7 @@ impl SafetyLayer {
     }
 
     /// The configuration in use.
-    pub fn config(&self) -> &ValidatedConfig {
+    pub fn config(&self) -> &ValidSafetyConfig {
         &self.cfg
     }
 
@@ -349,7 +350,7 @@ impl SafetyLayer {
 
     fn start_with(
         &mut self,
-        make: impl FnOnce(&ValidatedConfig, Pose2D) -> MoveExecutor,
+        make: impl FnOnce(&ValidSafetyConfig, Pose2D) -> MoveExecutor,
     ) -> Result<(), StartError> {
         if !matches!(self.mode, Mode::Idle) {
             return Err(StartError::Busy(self.state()));
@@ -678,6 +679,7 @@ impl SafetyLayer {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::checked::Validate;
     use crate::safety::SafetyConfig;
 
     fn scan(stamp: f64) -> LaserScan {

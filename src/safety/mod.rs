@@ -10,7 +10,7 @@
 //! Everything is pure: no threads, no clock. Time comes in as message stamps and as the
 //! `now` argument of [`SafetyLayer::tick`], all on one clock (sim time or ROS time).
 //!
-//! - [`config`]: parameters, validated once into [`ValidatedConfig`].
+//! - [`config`]: parameters, validated once into [`ValidSafetyConfig`].
 //! - [`detector`]: per-scan footprint-aware bump detection (REP 117 aware).
 //! - [`corridor`]: the same test asked ahead of time for L, S and R: dense labels.
 //! - [`control`]: braking-curve profile and acceleration limiter.
@@ -30,7 +30,7 @@ pub mod layer;
 pub mod mux;
 pub mod watchdog;
 
-pub use config::{ConfigError, SafetyConfig, Sector, ValidatedConfig};
+pub use config::{SafetyConfig, SafetyConfigError, Sector, ValidSafetyConfig};
 pub use corridor::CorridorLabels;
 pub use detector::{BumpDetector, BumpEvent, Motion, Proximity, ScanError, ScanReading};
 pub use diagnostics::Diagnostics;
