@@ -73,21 +73,36 @@ impl LaserConfig {
     }
 }
 
-/// Exact ranges (metres, `f64::INFINITY` where no shape is hit within `max_range`) of the
-/// beams of `table` (unit vectors in the laser frame, `angle_min + i * inc`), from
-/// `origin` at `heading`. Primitives are visited nearest first through the world's grid,
+/// One cast of a fan of beams: where from, and which beams.
+#[derive(Debug, Clone, Copy)]
+pub struct Beams<'a> {
+    /// The laser's position in the world frame.
+    pub origin: V2,
+    /// The laser's heading in the world frame, radians.
+    pub heading: f64,
+    /// Bearing of the first beam in the laser frame, radians.
+    pub angle_min: f64,
+    /// Angle between beams, radians.
+    pub inc: f64,
+    /// Beam unit vectors in the laser frame, `angle_min + i * inc`
+    /// ([`LaserConfig::beam_table`]).
+    pub table: &'a [V2],
+    /// No return farther than this, metres (`f64::INFINITY`: no limit).
+    pub max_range: f64,
+}
+
+/// Exact ranges (metres, `f64::INFINITY` where no shape is hit within `max_range`) of
+/// `beams`, into `out`. Primitives are visited nearest first through the world's grid,
 /// stopping once every beam has a return nearer than anything left.
-#[allow(clippy::too_many_arguments)]
-pub fn cast(
-    world: &World,
-    origin: V2,
-    heading: f64,
-    angle_min: f64,
-    inc: f64,
-    table: &[V2],
-    max_range: f64,
-    out: &mut Vec<f64>,
-) {
+pub fn cast(world: &World, beams: &Beams, out: &mut Vec<f64>) {
+    let Beams {
+        origin,
+        heading,
+        angle_min,
+        inc,
+        table,
+        max_range,
+    } = *beams;
     let n = table.len();
     out.clear();
     out.resize(n, f64::INFINITY);

@@ -111,6 +111,7 @@
 //! `map file: walls[0]: missing field `height``.
 
 mod camera;
+mod compile;
 mod config;
 pub mod geom;
 mod grid;

@@ -20,16 +20,15 @@ impl Simulator {
         let lc = &self.cfg.laser;
         let lp = self.laser_pose();
         let mut ranges = std::mem::take(&mut self.ranges);
-        laser::cast(
-            &self.world,
-            V2::new(lp.x, lp.y),
-            lp.theta,
-            lc.angle_min,
-            lc.angle_increment(),
-            &self.beam_table,
-            lc.range_max,
-            &mut ranges,
-        );
+        let beams = laser::Beams {
+            origin: V2::new(lp.x, lp.y),
+            heading: lp.theta,
+            angle_min: lc.angle_min,
+            inc: lc.angle_increment(),
+            table: &self.beam_table,
+            max_range: lc.range_max,
+        };
+        laser::cast(&self.world, &beams, &mut ranges);
         let normal =
             (lc.noise_sigma > 0.0).then(|| Normal::new(0.0, lc.noise_sigma).expect("sigma > 0"));
         let out: Vec<f32> = ranges
@@ -72,16 +71,15 @@ impl Simulator {
         let lc = &self.cfg.laser;
         let lp = self.laser_pose();
         let mut ranges = Vec::new();
-        laser::cast(
-            &self.world,
-            V2::new(lp.x, lp.y),
-            lp.theta,
-            lc.angle_min,
-            lc.angle_increment(),
-            &self.beam_table,
-            f64::INFINITY,
-            &mut ranges,
-        );
+        let beams = laser::Beams {
+            origin: V2::new(lp.x, lp.y),
+            heading: lp.theta,
+            angle_min: lc.angle_min,
+            inc: lc.angle_increment(),
+            table: &self.beam_table,
+            max_range: f64::INFINITY,
+        };
+        laser::cast(&self.world, &beams, &mut ranges);
         ranges
     }
 

@@ -32,16 +32,15 @@ fn grid_queries_equal_brute_force() {
             let o = V2::new(pose.x, pose.y);
             // Laser against every primitive.
             let mut got = Vec::new();
-            laser::cast(
-                &w,
-                o,
-                pose.theta,
-                lc.angle_min,
-                lc.angle_increment(),
-                &table,
-                f64::INFINITY,
-                &mut got,
-            );
+            let beams = laser::Beams {
+                origin: o,
+                heading: pose.theta,
+                angle_min: lc.angle_min,
+                inc: lc.angle_increment(),
+                table: &table,
+                max_range: f64::INFINITY,
+            };
+            laser::cast(&w, &beams, &mut got);
             let (s, c) = pose.theta.sin_cos();
             for (i, d) in table.iter().enumerate() {
                 let d = d.rotate(s, c);

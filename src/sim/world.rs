@@ -3,6 +3,7 @@
 //! The schema is documented in the [module doc of `sim`](super); the three built-in
 //! worlds are shipped in the same format (`src/sim/worlds/*.json`).
 
+use super::compile::{check_scene, Primitives};
 use super::geom::{self, Circle, Segment, V2};
 use super::grid::{Grid, Visit};
 use serde::{Deserialize, Serialize};
@@ -41,7 +42,8 @@ pub enum WorldError {
     UnknownBuiltin(String),
 }
 
-fn invalid(path: impl Into<String>, reason: impl Into<String>) -> WorldError {
+/// A [`WorldError::Invalid`] at `path`.
+pub(super) fn invalid(path: impl Into<String>, reason: impl Into<String>) -> WorldError {
     WorldError::Invalid {
         path: path.into(),
         reason: reason.into(),
@@ -287,32 +289,6 @@ pub struct World {
 /// The built-in worlds' names.
 pub const BUILTIN_WORLDS: [&str; 3] = ["indoor", "office", "outdoor"];
 
-fn check_pos(path: &str, v: f64) -> Result<(), WorldError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(invalid(
-            path,
-            format!("must be a positive number (got {v})"),
-        ))
-    }
-}
-
-fn check_material(path: &str, m: &Material) -> Result<(), WorldError> {
-    check_pos(&format!("{path}.texture_scale"), m.texture_scale)?;
-    if !(0.0..=1.0).contains(&m.texture_contrast) {
-        return Err(invalid(
-            format!("{path}.texture_contrast"),
-            format!("must be in [0, 1] (got {})", m.texture_contrast),
-        ));
-    }
-    Ok(())
-}
-
-fn pts(v: &[[f64; 2]]) -> Vec<V2> {
-    v.iter().map(|p| V2::new(p[0], p[1])).collect()
-}
-
 impl World {
     /// Parses and validates a map file's text.
     ///
@@ -381,244 +357,44 @@ impl World {
 
     /// Validates a parsed map and compiles it to primitives.
     pub fn from_spec(spec: WorldSpec) -> Result<World, WorldError> {
-        let l = &spec.lighting;
-        for (f, v) in [
-            ("ambient", l.ambient),
-            ("diffuse", l.diffuse),
-            ("attenuation", l.attenuation),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(invalid(
-                    format!("lighting.{f}"),
-                    format!("must be >= 0 (got {v})"),
-                ));
-            }
-        }
-        check_pos("lighting.exposure", l.exposure)?;
-        if l.ambient + l.diffuse <= 0.0 {
-            return Err(invalid(
-                "lighting",
-                "ambient + diffuse must be > 0 (the world would be black)",
-            ));
-        }
-        if let Some(v) = &l.variation {
-            check_pos("lighting.variation.period_s", v.period_s)?;
-            if !(0.0..1.0).contains(&(v.amplitude.abs() + v.flicker_amplitude.abs())) {
-                return Err(invalid(
-                    "lighting.variation",
-                    "amplitude + flicker_amplitude must be below 1 (exposure would go negative)",
-                ));
-            }
-            if v.flicker_amplitude != 0.0 {
-                check_pos("lighting.variation.flicker_period_s", v.flicker_period_s)?;
-            }
-        }
-        check_material("floor", &spec.floor)?;
-        if let Some(c) = &spec.ceiling {
-            check_pos("ceiling.height", c.height)?;
-            if spec.sky.is_some() {
-                return Err(invalid(
-                    "sky",
-                    "a world has either a ceiling or a sky, not both",
-                ));
-            }
-        }
-        if spec.starts.is_empty() {
-            return Err(invalid("starts", "at least one start pose is needed"));
-        }
-
-        let mut shapes = Vec::new();
-        let mut segments = Vec::new();
-        let mut circles = Vec::new();
+        check_scene(&spec)?;
+        let mut prims = Primitives::default();
         for (i, raw) in spec.walls.iter().enumerate() {
-            let path = format!("walls[{i}]");
-            let w: WallSpec = serde_json::from_value(raw.clone())
-                .map_err(|e| WorldError::Json(format!("{path}: {e}")))?;
-            check_pos(&format!("{path}.height"), w.height)?;
-            check_material(&format!("{path}.material"), &w.material)?;
-            if w.points.len() < 2 {
-                return Err(invalid(
-                    format!("{path}.points"),
-                    "a wall needs at least two points",
-                ));
-            }
-            let p = pts(&w.points);
-            let n = p.len();
-            let edges = if w.closed { n } else { n - 1 };
-            let shape = shapes.len() as u32;
-            let mut u = 0.0;
-            for k in 0..edges {
-                let (a, b) = (p[k], p[(k + 1) % n]);
-                if a == b {
-                    return Err(invalid(
-                        format!("{path}.points[{}]", (k + 1) % n),
-                        "repeats the previous point",
-                    ));
-                }
-                segments.push(Segment {
-                    a,
-                    b,
-                    shape,
-                    two_sided: true,
-                    u0: u,
-                });
-                u += b.minus(a).norm();
-            }
-            if !w.closed {
-                // A wall is a zero-width segment: seen end-on, no laser beam or camera ray
-                // would ever hit it, and a robot driving at its tip would bump blind. A
-                // round cap of the wall's half thickness at each open end makes the tip
-                // visible, as a real wall's end face is.
-                for end in [p[0], p[n - 1]] {
-                    circles.push(Circle {
-                        c: end,
-                        r: WALL_CAP_RADIUS,
-                        shape,
-                    });
-                }
-            }
-            shapes.push(ShapeInfo {
-                label: path,
-                material: w.material,
-                height: w.height,
-                texture_seed: shapes.len() as u64,
-            });
+            prims.add_wall(i, raw)?;
         }
         for (i, raw) in spec.obstacles.iter().enumerate() {
-            let path = format!("obstacles[{i}]");
-            let o: ObstacleSpec = serde_json::from_value(raw.clone())
-                .map_err(|e| WorldError::Json(format!("{path}: {e}")))?;
-            let shape = shapes.len() as u32;
-            let (material, height) = match &o {
-                ObstacleSpec::Box {
-                    center,
-                    size,
-                    angle_deg,
-                    height,
-                    material,
-                } => {
-                    check_pos(&format!("{path}.size[0]"), size[0])?;
-                    check_pos(&format!("{path}.size[1]"), size[1])?;
-                    let (s, c) = angle_deg.to_radians().sin_cos();
-                    let (hx, hy) = (size[0] / 2.0, size[1] / 2.0);
-                    let ctr = V2::new(center[0], center[1]);
-                    // Counter-clockwise corners.
-                    let corners: Vec<V2> = [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)]
-                        .iter()
-                        .map(|&(x, y)| ctr.plus(V2::new(x, y).rotate(s, c)))
-                        .collect();
-                    push_closed(&mut segments, &corners, shape);
-                    (*material, *height)
-                }
-                ObstacleSpec::Cylinder {
-                    center,
-                    radius,
-                    height,
-                    material,
-                } => {
-                    check_pos(&format!("{path}.radius"), *radius)?;
-                    circles.push(Circle {
-                        c: V2::new(center[0], center[1]),
-                        r: *radius,
-                        shape,
-                    });
-                    (*material, *height)
-                }
-                ObstacleSpec::Polygon {
-                    points,
-                    height,
-                    material,
-                } => {
-                    if points.len() < 3 {
-                        return Err(invalid(
-                            format!("{path}.points"),
-                            "a polygon needs at least three points",
-                        ));
-                    }
-                    let mut p = pts(points);
-                    if let Some((e1, e2)) = geom::self_intersection(&p) {
-                        return Err(invalid(
-                            format!("{path}.points"),
-                            format!("edges {e1} and {e2} cross (the polygon must be simple)"),
-                        ));
-                    }
-                    let a2 = geom::signed_area2(&p);
-                    if a2.abs() < 1e-9 {
-                        return Err(invalid(format!("{path}.points"), "the polygon has no area"));
-                    }
-                    if a2 < 0.0 {
-                        p.reverse();
-                    }
-                    push_closed(&mut segments, &p, shape);
-                    (*material, *height)
-                }
-            };
-            check_pos(&format!("{path}.height"), height)?;
-            check_material(&format!("{path}.material"), &material)?;
-            shapes.push(ShapeInfo {
-                label: path,
-                material,
-                height,
-                texture_seed: shapes.len() as u64,
-            });
+            prims.add_obstacle(i, raw)?;
         }
-        if shapes.is_empty() {
+        if prims.shapes.is_empty() {
             return Err(invalid("walls", "the world has no walls and no obstacles"));
         }
-        let mut lo = V2::new(f64::INFINITY, f64::INFINITY);
-        let mut hi = V2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
-        let mut grow = |p: V2, r: f64| {
-            lo = V2::new(lo.x.min(p.x - r), lo.y.min(p.y - r));
-            hi = V2::new(hi.x.max(p.x + r), hi.y.max(p.y + r));
-        };
-        for s in &segments {
-            grow(s.a, 0.0);
-            grow(s.b, 0.0);
-        }
-        for c in &circles {
-            grow(c.c, c.r);
-        }
-        // Coordinates far beyond any real site are typos (and would degrade the grid).
-        const LIMIT: f64 = 1e6;
-        let far = |p: V2| !(p.x.abs() <= LIMIT && p.y.abs() <= LIMIT);
-        let bad = segments
-            .iter()
-            .find(|s| far(s.a) || far(s.b))
-            .map(|s| s.shape)
-            .or_else(|| {
-                circles
-                    .iter()
-                    .find(|c| far(c.c) || c.r > LIMIT)
-                    .map(|c| c.shape)
-            });
-        if let Some(k) = bad {
-            return Err(invalid(
-                shapes[k as usize].label.clone(),
-                format!("coordinates must be within +-{LIMIT} m"),
-            ));
-        }
-        for (i, st) in spec.starts.iter().enumerate() {
-            if far(V2::new(st.x, st.y)) {
-                return Err(invalid(
-                    format!("starts[{i}]"),
-                    format!("coordinates must be within +-{LIMIT} m"),
-                ));
-            }
-        }
+        let bounds = prims.bounds();
+        prims.check_coordinates(&spec.starts)?;
+        let Primitives {
+            shapes,
+            segments,
+            circles,
+        } = prims;
         let max_height = shapes.iter().map(|s| s.height).fold(0.0, f64::max);
-        let grid = Grid::build(&segments, &circles, lo, hi);
+        let grid = Grid::build(&segments, &circles, bounds.0, bounds.1);
         let world = World {
             spec,
             shapes,
             segments,
             circles,
-            bounds: (lo, hi),
+            bounds,
             max_height,
             grid,
         };
-        for (i, s) in world.spec.starts.iter().enumerate() {
+        world.check_starts_free()?;
+        Ok(world)
+    }
+
+    /// Refuses a start pose where the robot's disc would overlap a shape.
+    fn check_starts_free(&self) -> Result<(), WorldError> {
+        for (i, s) in self.spec.starts.iter().enumerate() {
             let p = V2::new(s.x, s.y);
-            let (d, shape) = world.nearest(p);
+            let (d, shape) = self.nearest(p);
             if d <= super::ROBOT_RADIUS {
                 return Err(invalid(
                     format!("starts[{i}]"),
@@ -627,12 +403,12 @@ impl World {
                         super::ROBOT_RADIUS,
                         s.x,
                         s.y,
-                        world.shapes[shape].label
+                        self.shapes[shape].label
                     ),
                 ));
             }
         }
-        Ok(world)
+        Ok(())
     }
 
     /// The map in the file format (pretty JSON), e.g. to save a built-in world as a
@@ -736,21 +512,5 @@ impl World {
             i = j;
         }
         false
-    }
-}
-
-fn push_closed(segments: &mut Vec<Segment>, p: &[V2], shape: u32) {
-    let n = p.len();
-    let mut u = 0.0;
-    for k in 0..n {
-        let (a, b) = (p[k], p[(k + 1) % n]);
-        segments.push(Segment {
-            a,
-            b,
-            shape,
-            two_sided: false,
-            u0: u,
-        });
-        u += b.minus(a).norm();
     }
 }
