@@ -402,10 +402,47 @@ impl SafetyLayer {
 
     fn tick_in(&mut self, now: f64, wall: Option<f64>) -> Twist {
         self.last_now = Some(now);
-        let wall = wall.unwrap_or(now);
-        // The wall clock never runs back, whatever the caller passes.
+        let wall = self.monotonic_wall(wall.unwrap_or(now));
+        let fresh = self.check_watchdog(now, wall);
+        let teleop = self.teleop_takeover(now);
+        let odom = match (fresh, self.odom) {
+            (Freshness::Fresh, Some(o)) => o,
+            _ => {
+                // Blind or open loop: stand still, and restart ramps from rest afterwards.
+                match &mut self.mode {
+                    Mode::Moving(ex) => ex.hold(now),
+                    Mode::Reversing(rev) => rev.hold(now),
+                    Mode::Idle => {}
+                }
+                return self.publish_stop(now);
+            }
+        };
+        let Some((mut safety, learner)) = self.tick_mode(&odom, now) else {
+            // The move bumped.
+            return self.publish_stop(now);
+        };
+        if let (Some(t), Mode::Idle) = (teleop, &self.mode) {
+            if self
+                .detector
+                .is_blocked(Motion::of_command(t.linear, t.angular))
+            {
+                self.diag.teleop_blocked_ticks += 1;
+                safety = Some(Twist::ZERO);
+            }
+        }
+        self.mux_output(safety, teleop, learner, now)
+    }
+
+    /// `wall`, or the last wall time if it is later: the wall clock never runs back,
+    /// whatever the caller passes.
+    fn monotonic_wall(&mut self, wall: f64) -> f64 {
         let wall = self.last_wall.map_or(wall, |w| w.max(wall));
         self.last_wall = Some(wall);
+        wall
+    }
+
+    /// Asks the watchdog, reporting a trip or its clearing as an event.
+    fn check_watchdog(&mut self, now: f64, wall: f64) -> Freshness {
         let was_stale = self.watchdog.is_stale();
         let trips = self.watchdog.trips();
         let fresh = self.watchdog.check(now, wall);
@@ -428,7 +465,11 @@ impl SafetyLayer {
             self.events.push(SafetyEvent::WatchdogCleared);
         }
         self.diag.watchdog_trips = self.watchdog.trips();
+        fresh
+    }
 
+    /// The live teleoperation command, if any; it cancels a running move.
+    fn teleop_takeover(&mut self, now: f64) -> Option<Twist> {
         let teleop = self.teleop.active(now);
         self.teleop_in_control = teleop.is_some();
         if teleop.is_some() {
@@ -442,20 +483,12 @@ impl SafetyLayer {
                 self.mode = Mode::Idle;
             }
         }
+        teleop
+    }
 
-        let odom = match (fresh, self.odom) {
-            (Freshness::Fresh, Some(o)) => o,
-            _ => {
-                // Blind or open loop: stand still, and restart ramps from rest afterwards.
-                match &mut self.mode {
-                    Mode::Moving(ex) => ex.hold(now),
-                    Mode::Reversing(rev) => rev.hold(now),
-                    Mode::Idle => {}
-                }
-                return self.publish_stop(now);
-            }
-        };
-
+    /// Steps the running move or reverse with fresh odometry: the (safety, learner)
+    /// commands it asks for, or None when the move bumped (the caller stops).
+    fn tick_mode(&mut self, odom: &Odometry, now: f64) -> Option<(Option<Twist>, Option<Twist>)> {
         let mut safety = None;
         let mut learner = None;
         // A move heading into a direction the last scan blocked (e.g. started between scans,
@@ -468,12 +501,12 @@ impl SafetyLayer {
                 .and_then(|r| r.bump(motion, ex.action()))
             {
                 self.bumped(b);
-                return self.publish_stop(now);
+                return None;
             }
         }
         match &mut self.mode {
             Mode::Moving(ex) => {
-                let (cmd, status) = ex.tick(&odom, now);
+                let (cmd, status) = ex.tick(odom, now);
                 match status {
                     // A phase change (rotation done, now driving) into a blocked direction.
                     MoveStatus::Running if self.detector.is_blocked(ex.motion()) => {
@@ -483,31 +516,29 @@ impl SafetyLayer {
                             .and_then(|r| r.bump(ex.motion(), ex.action()));
                         if let Some(b) = b {
                             self.bumped(b);
-                            return self.publish_stop(now);
+                            return None;
                         }
                         learner = Some(cmd);
                     }
                     MoveStatus::Running => learner = Some(cmd),
                     MoveStatus::Completed => {
                         let action = ex.action();
+                        self.move_ended_at(odom.pose);
                         self.events.push(SafetyEvent::MoveCompleted {
                             action,
                             pose: odom.pose,
                         });
                         self.diag.moves_completed += 1;
                         self.diag.near_miss.add(self.move_closest);
-                        self.last_safe = Some(odom.pose);
-                        self.mode = Mode::Idle;
                     }
                     MoveStatus::TimedOut => {
                         let action = ex.action();
+                        self.move_ended_at(odom.pose);
                         self.events.push(SafetyEvent::MoveTimedOut {
                             action,
                             pose: odom.pose,
                         });
                         self.diag.moves_timed_out += 1;
-                        self.last_safe = Some(odom.pose);
-                        self.mode = Mode::Idle;
                         safety = Some(Twist::ZERO);
                     }
                     // Interruptions switch to Reversing where they happen.
@@ -515,21 +546,30 @@ impl SafetyLayer {
                 }
             }
             Mode::Reversing(rev) => {
-                let (cmd, _) = rev.tick(&odom, now);
+                let (cmd, _) = rev.tick(odom, now);
                 safety = Some(cmd);
                 self.poll_reverse_end();
             }
             Mode::Idle => {}
         }
-        if let (Some(t), Mode::Idle) = (teleop, &self.mode) {
-            if self
-                .detector
-                .is_blocked(Motion::of_command(t.linear, t.angular))
-            {
-                self.diag.teleop_blocked_ticks += 1;
-                safety = Some(Twist::ZERO);
-            }
-        }
+        Some((safety, learner))
+    }
+
+    /// A move ended (completed or timed out) at `pose`: the new last safe pose.
+    fn move_ended_at(&mut self, pose: Pose2D) {
+        self.last_safe = Some(pose);
+        self.mode = Mode::Idle;
+    }
+
+    /// The mux's choice, rate-limited, unless it is a safety stop or would move into a
+    /// direction the last scan blocked.
+    fn mux_output(
+        &mut self,
+        safety: Option<Twist>,
+        teleop: Option<Twist>,
+        learner: Option<Twist>,
+        now: f64,
+    ) -> Twist {
         let (desired, source) = mux::select(safety, teleop, learner);
         if source == Source::Safety && desired == Twist::ZERO {
             return self.publish_stop(now);
