@@ -369,6 +369,15 @@ pub fn table(res: &Results) -> String {
         "world {} start {}, {} episodes; L_NW and L_W: mean +- std over the windows of the last 250 episodes",
         res.world, res.start, res.episodes
     );
+    write_settings(&mut s, res);
+    write_rows(&mut s, res);
+    write_notes(&mut s, res);
+    write_paper_rows(&mut s, res);
+    s
+}
+
+/// The method, its navigation settings and each learner's hyperparameters.
+fn write_settings(s: &mut String, res: &Results) {
     let n = &res.nav;
     let _ = writeln!(
         s,
@@ -401,6 +410,10 @@ pub fn table(res: &Results) -> String {
             p.finetune_batches
         );
     }
+}
+
+/// The header and one row per model of the summary.
+fn write_rows(s: &mut String, res: &Results) {
     let _ = writeln!(
         s,
         "{:<8} {:>6} {:>4} {:>16} {:>16} {:>10} {:>11} {:>10} {:>8} {:>6} {:>5} {:>7}",
@@ -445,6 +458,10 @@ pub fn table(res: &Results) -> String {
             }
         );
     }
+}
+
+/// Per-seed L_NW, escapes, the laser labels' agreement, and what the columns mean.
+fn write_notes(s: &mut String, res: &Results) {
     for r in res.summary.iter().filter(|r| r.runs > 1) {
         let seeds: Vec<String> = r
             .l_nw_last250_by_seed
@@ -484,6 +501,10 @@ pub fn table(res: &Results) -> String {
          heads' mean area under the ROC curve on ground-truth probe poses at the end (0.5 = chance);\n\
          trapped: % of the last 250 episodes that bumped with no move free (no policy avoids them)"
     );
+}
+
+/// The paper's RA-DAE rows for this start, in the table's columns.
+fn write_paper_rows(s: &mut String, res: &Results) {
     let _ = writeln!(s, "paper (RA-DAE, MORSE simulation, start {}):", res.start);
     for layers in [1, 3] {
         if let Some((a, b, c, d, t)) = paper_row(layers, res.start) {
@@ -495,7 +516,6 @@ pub fn table(res: &Results) -> String {
             );
         }
     }
-    s
 }
 
 /// `episodes.csv`: one row per episode of every run.
