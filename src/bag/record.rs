@@ -210,6 +210,114 @@ struct Recorded {
     type_name: String,
 }
 
+/// The reader QoS for a discovered writer: reliable if it offers reliability, transient
+/// local if it keeps samples for late joiners, a deep history.
+fn reader_qos(p: &rustdds::discovery::PublicationBuiltinTopicData) -> rustdds::QosPolicies {
+    QosPolicyBuilder::new()
+        .reliability(match p.reliability {
+            Some(Reliability::Reliable { .. }) => Reliability::Reliable {
+                max_blocking_time: rustdds::Duration::from_millis(100),
+            },
+            _ => Reliability::BestEffort,
+        })
+        .durability(match p.durability {
+            Some(Durability::TransientLocal) => Durability::TransientLocal,
+            _ => Durability::Volatile,
+        })
+        .history(History::KeepLast { depth: 100 })
+        .build()
+}
+
+/// The DDS side of a recording: the participant's subscriber and the topics read so far.
+struct Recorder<'a> {
+    opts: &'a RecordOptions,
+    /// The wanted topic names, with a leading slash.
+    want: Vec<String>,
+    dp: &'a rustdds::DomainParticipant,
+    subscriber: rustdds::Subscriber,
+    topics: BTreeMap<String, Recorded>,
+}
+
+impl Recorder<'_> {
+    /// Subscribes to every newly discovered wanted ROS topic and adds it to the bag.
+    fn discover(&mut self, bag: &mut BagWriter) -> Result<(), BagError> {
+        for w in self.dp.discovered_writers() {
+            let p = &w.publication_topic_data;
+            let Some(rest) = p.topic_name.strip_prefix("rt/") else {
+                continue;
+            };
+            let name = format!("/{rest}");
+            if self.topics.contains_key(&name) || !wanted(&self.want, &name) {
+                continue;
+            }
+            let Some(type_name) = ros2_type_from_dds(&p.type_name) else {
+                continue;
+            };
+            let qos = offered_qos(&w);
+            let reader_qos = reader_qos(p);
+            let topic = self
+                .dp
+                .create_topic(
+                    p.topic_name.clone(),
+                    p.type_name.clone(),
+                    &reader_qos,
+                    TopicKind::NoKey,
+                )
+                .map_err(|e| BagError::Dds(format!("topic {name}: {e:?}")))?;
+            let reader = self
+                .subscriber
+                .create_datareader_no_key::<RawCdr, RawAdapter>(&topic, Some(reader_qos))
+                .map_err(|e| BagError::Dds(format!("reader {name}: {e:?}")))?;
+            let definition = known_definition(&type_name).unwrap_or_default();
+            if self.opts.verbose {
+                eprintln!(
+                    "recording {name} [{type_name}]{}",
+                    if definition.is_empty() {
+                        " (type unknown here: empty schema)"
+                    } else {
+                        ""
+                    }
+                );
+            }
+            let channel = bag.add_topic(TopicInfo {
+                name: name.clone(),
+                type_name: type_name.clone(),
+                definition: definition.to_string(),
+                type_hash: type_hash(&w.user_data),
+                qos: vec![qos],
+            })?;
+            self.topics.insert(
+                name,
+                Recorded {
+                    reader,
+                    channel,
+                    type_name,
+                },
+            );
+        }
+        Ok(())
+    }
+
+    /// Writes every sample waiting on any topic; whether there was one.
+    fn drain(&mut self, bag: &mut BagWriter) -> Result<bool, BagError> {
+        let mut any = false;
+        for r in self.topics.values_mut() {
+            // A sample that fails to arrive whole is skipped; the rest of the topic goes on.
+            while let Ok(Some(s)) = r.reader.take_next_sample() {
+                let log_time = nanos_now();
+                let publish_time = s
+                    .sample_info()
+                    .source_timestamp()
+                    .map(|t| ticks_to_nanos(t.to_ticks()))
+                    .unwrap_or(log_time);
+                bag.write(r.channel, log_time, publish_time, &s.value().0)?;
+                any = true;
+            }
+        }
+        Ok(any)
+    }
+}
+
 /// Records until `stop` is set or the duration has passed, then finishes the bag.
 pub fn record(opts: &RecordOptions, stop: &AtomicBool) -> Result<RecordSummary, BagError> {
     let want: Vec<String> = opts
@@ -224,91 +332,21 @@ pub fn record(opts: &RecordOptions, stop: &AtomicBool) -> Result<RecordSummary, 
     let subscriber = dp
         .create_subscriber(&QosPolicyBuilder::new().build())
         .map_err(|e| BagError::Dds(format!("subscriber: {e:?}")))?;
-    let mut topics: BTreeMap<String, Recorded> = BTreeMap::new();
+    let mut rec = Recorder {
+        opts,
+        want,
+        dp: &dp,
+        subscriber,
+        topics: BTreeMap::new(),
+    };
     let start = Instant::now();
     let mut last_discovery: Option<Instant> = None;
     while !stop.load(Ordering::SeqCst) && opts.duration.is_none_or(|d| start.elapsed() < d) {
         if last_discovery.is_none_or(|t| t.elapsed() >= Duration::from_millis(100)) {
             last_discovery = Some(Instant::now());
-            for w in dp.discovered_writers() {
-                let p = &w.publication_topic_data;
-                let Some(rest) = p.topic_name.strip_prefix("rt/") else {
-                    continue;
-                };
-                let name = format!("/{rest}");
-                if topics.contains_key(&name) || !wanted(&want, &name) {
-                    continue;
-                }
-                let Some(type_name) = ros2_type_from_dds(&p.type_name) else {
-                    continue;
-                };
-                let qos = offered_qos(&w);
-                let reader_qos = QosPolicyBuilder::new()
-                    .reliability(match p.reliability {
-                        Some(Reliability::Reliable { .. }) => Reliability::Reliable {
-                            max_blocking_time: rustdds::Duration::from_millis(100),
-                        },
-                        _ => Reliability::BestEffort,
-                    })
-                    .durability(match p.durability {
-                        Some(Durability::TransientLocal) => Durability::TransientLocal,
-                        _ => Durability::Volatile,
-                    })
-                    .history(History::KeepLast { depth: 100 })
-                    .build();
-                let topic = dp
-                    .create_topic(
-                        p.topic_name.clone(),
-                        p.type_name.clone(),
-                        &reader_qos,
-                        TopicKind::NoKey,
-                    )
-                    .map_err(|e| BagError::Dds(format!("topic {name}: {e:?}")))?;
-                let reader = subscriber
-                    .create_datareader_no_key::<RawCdr, RawAdapter>(&topic, Some(reader_qos))
-                    .map_err(|e| BagError::Dds(format!("reader {name}: {e:?}")))?;
-                let definition = known_definition(&type_name).unwrap_or_default();
-                if opts.verbose {
-                    eprintln!(
-                        "recording {name} [{type_name}]{}",
-                        if definition.is_empty() {
-                            " (type unknown here: empty schema)"
-                        } else {
-                            ""
-                        }
-                    );
-                }
-                let channel = bag.add_topic(TopicInfo {
-                    name: name.clone(),
-                    type_name: type_name.clone(),
-                    definition: definition.to_string(),
-                    type_hash: type_hash(&w.user_data),
-                    qos: vec![qos],
-                })?;
-                topics.insert(
-                    name,
-                    Recorded {
-                        reader,
-                        channel,
-                        type_name,
-                    },
-                );
-            }
+            rec.discover(&mut bag)?;
         }
-        let mut any = false;
-        for r in topics.values_mut() {
-            // A sample that fails to arrive whole is skipped; the rest of the topic goes on.
-            while let Ok(Some(s)) = r.reader.take_next_sample() {
-                let log_time = nanos_now();
-                let publish_time = s
-                    .sample_info()
-                    .source_timestamp()
-                    .map(|t| ticks_to_nanos(t.to_ticks()))
-                    .unwrap_or(log_time);
-                bag.write(r.channel, log_time, publish_time, &s.value().0)?;
-                any = true;
-            }
-        }
+        let any = rec.drain(&mut bag)?;
         bag.tick()?;
         if !any {
             std::thread::sleep(Duration::from_millis(5));
@@ -319,7 +357,8 @@ pub fn record(opts: &RecordOptions, stop: &AtomicBool) -> Result<RecordSummary, 
         topics: counts
             .into_iter()
             .map(|(t, n)| {
-                let ty = topics
+                let ty = rec
+                    .topics
                     .get(&t)
                     .map(|r| r.type_name.clone())
                     .unwrap_or_default();
