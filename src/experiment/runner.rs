@@ -2,7 +2,7 @@
 //! every model and seed, on worker threads, with progress, results and figures.
 
 use super::config::{ExperimentConfig, Policy};
-use super::driver::SimDriver;
+use super::driver::{MoveOutcome, SimDriver};
 use super::probe::{self, ProbeSet};
 use super::recording::RunRecorder;
 use super::results::{EpisodeRow, RunResult};
@@ -14,9 +14,9 @@ use crate::method::{Method, Tuning};
 use crate::nav::episode::{EpisodeLoop, Next};
 use crate::nav::metrics::{windows, WINDOW};
 use crate::nav::select::SelectionRule;
-use crate::nav::{Choice, NavConfig, Navigator};
+use crate::nav::{Choice, EpisodeRecord, NavConfig, Navigator};
 use crate::preprocess::Observation;
-use crate::safety::{SafetyConfig, ValidSafetyConfig};
+use crate::safety::{CorridorLabels, SafetyConfig, ValidSafetyConfig};
 use crate::sim::{Simulator, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -119,141 +119,234 @@ fn oracle_free(drv: &SimDriver, action: Action) -> bool {
 /// Runs one policy for `spec.episodes` episodes. `progress` is called after each episode.
 pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, String> {
     let wall = Instant::now();
-    let sim =
-        Simulator::new(spec.world.clone(), spec.start, spec.seed).map_err(|e| e.to_string())?;
-    let mut drv = SimDriver::new(sim, spec.safety.clone());
-    let mut res = RunResult::empty(spec.model, spec.layers, spec.seed);
-    let mut bag = match &spec.record {
-        Some(t) => match RunRecorder::create(&t.dir, &drv.sim) {
-            Ok(b) => {
-                drv.keep_ticks(true);
-                Some(b)
-            }
-            Err(e) => {
-                res.warnings.push(format!("no recording: {e}"));
-                None
-            }
-        },
-        None => None,
-    };
-    let record_episodes = spec.record.as_ref().map_or(0, |t| t.episodes);
-    let mut learner: Option<Box<dyn Learner + Send>> = super::models::build(
-        spec.model,
-        spec.layers,
-        spec.seed,
-        spec.method,
-        &spec.tuning,
-    )?;
-    let nav_cfg = spec.nav.validate().map_err(|e| e.to_string())?;
-    let nav = Navigator::new(nav_cfg, spec.seed ^ 0x5EED_0001);
-    let mut oracle_rng = ChaCha8Rng::seed_from_u64(spec.seed ^ 0x0AC1_E000);
-
-    let mut bumps = Vec::with_capacity(spec.episodes);
-    let mut p_taken = Vec::with_capacity(spec.episodes);
-
-    let mut ep = EpisodeLoop::new(nav);
-    let mut images = still_images(&mut drv, &mut ep);
+    let mut run = Run::start(spec)?;
+    let mut images = still_images(&mut run.drv, &mut run.ep);
     for i in 0..spec.episodes {
-        if i == record_episodes {
-            finish_recording(&mut bag, &mut res.warnings);
+        images = run.episode(i, images);
+        progress();
+    }
+    Ok(run.finish(wall))
+}
+
+/// The decision of an episode: what ground truth and the laser said at its pose, and when
+/// the choice began (for the predict time).
+struct Decided {
+    /// The moves ground truth says are free from the decision pose.
+    free: Vec<Action>,
+    /// When the choice that was kept began.
+    t1: Instant,
+    /// The laser's labels at the decision pose.
+    corridor: Option<CorridorLabels>,
+}
+
+/// A run in progress: the robot in the simulator behind its safety layer, the navigation
+/// loop, the learner, the recording and the results so far.
+struct Run<'a> {
+    spec: &'a RunSpec,
+    drv: SimDriver,
+    ep: EpisodeLoop,
+    learner: Option<Box<dyn Learner + Send>>,
+    bag: Option<RunRecorder>,
+    /// Episodes recorded before the recording is finished.
+    record_episodes: usize,
+    oracle_rng: ChaCha8Rng,
+    res: RunResult,
+    /// Per episode: whether it bumped, and the bump's weight in L_W.
+    bumps: Vec<bool>,
+    p_taken: Vec<f32>,
+}
+
+impl<'a> Run<'a> {
+    /// The simulator at the start pose, the recording if asked for, the learner and the
+    /// navigator, all seeded from the run's seed.
+    fn start(spec: &'a RunSpec) -> Result<Self, String> {
+        let sim =
+            Simulator::new(spec.world.clone(), spec.start, spec.seed).map_err(|e| e.to_string())?;
+        let mut drv = SimDriver::new(sim, spec.safety.clone());
+        let mut res = RunResult::empty(spec.model, spec.layers, spec.seed);
+        let bag = match &spec.record {
+            Some(t) => match RunRecorder::create(&t.dir, &drv.sim) {
+                Ok(b) => {
+                    drv.keep_ticks(true);
+                    Some(b)
+                }
+                Err(e) => {
+                    res.warnings.push(format!("no recording: {e}"));
+                    None
+                }
+            },
+            None => None,
+        };
+        let learner = super::models::build(
+            spec.model,
+            spec.layers,
+            spec.seed,
+            spec.method,
+            &spec.tuning,
+        )?;
+        let nav_cfg = spec.nav.validate().map_err(|e| e.to_string())?;
+        let nav = Navigator::new(nav_cfg, spec.seed ^ 0x5EED_0001);
+        Ok(Run {
+            spec,
+            drv,
+            ep: EpisodeLoop::new(nav),
+            learner,
+            bag,
+            record_episodes: spec.record.as_ref().map_or(0, |t| t.episodes),
+            oracle_rng: ChaCha8Rng::seed_from_u64(spec.seed ^ 0x0AC1_E000),
+            res,
+            bumps: Vec::with_capacity(spec.episodes),
+            p_taken: Vec::with_capacity(spec.episodes),
+        })
+    }
+
+    /// Episode `i` from `images` (Algorithm 1: decide, move, label, train); the images of
+    /// the next decision.
+    fn episode(&mut self, i: usize, images: Vec<Observation>) -> Vec<Observation> {
+        if i == self.record_episodes {
+            finish_recording(&mut self.bag, &mut self.res.warnings);
         }
-        if bag.is_none() {
-            drv.keep_ticks(false);
+        if self.bag.is_none() {
+            self.drv.keep_ticks(false);
         }
-        // Decide from the images at the current pose (eq. 5; S on the first episode), or
-        // escape (a turn, not an episode) and decide again at the new heading.
-        let (free, t1, corridor) = loop {
+        let decided = self.decide(images);
+        let first = self.ep.navigator().pending().map(|d| d.rule) == Some(SelectionRule::First);
+        // The oracle overrides eq. 5's draw, but not Algorithm 1's first move (S).
+        let free = &decided.free;
+        if self.learner.is_none() && self.spec.model == Policy::Oracle && !first && !free.is_empty()
+        {
+            let pick = free[self.oracle_rng.random_range(0..free.len())];
+            self.ep.navigator_mut().override_action(pick);
+        }
+        let predict_ms = decided.t1.elapsed().as_secs_f64() * 1e3;
+        let decision = self
+            .ep
+            .navigator()
+            .pending()
+            .expect("a decision is pending");
+        let action = decision.action;
+        // What the laser said of the move taken, to compare with the bump it meets.
+        let decision_laser = decided.corridor.as_ref().map(|c| c.free[action.index()]);
+        record(&mut self.bag, &mut self.res.warnings, |b| {
+            b.ticks(&self.drv.take_ticks())?;
+            b.decision(
+                self.drv.time_ns(),
+                i as u32,
+                decision,
+                decided.corridor.as_ref(),
+            )
+        });
+        let out = self.execute(action);
+
+        // Algorithm 1: label the decision by the outcome, train the head of the move taken.
+        let t0 = Instant::now();
+        let (rec, next) = self
+            .ep
+            .finish(self.learner.as_deref_mut(), out.bumped, out.aborted);
+        let train_ms = t0.elapsed().as_secs_f64() * 1e3;
+        self.bumps.push(rec.bumped);
+        // Reference policies have no probabilities: their bumps weigh 1 in L_W.
+        self.p_taken.push(rec.bump_weight());
+        record(&mut self.bag, &mut self.res.warnings, |b| {
+            let w = windows(&self.bumps, &self.p_taken, WINDOW);
+            b.episode(self.drv.time_ns(), &rec, w.last(), train_ms, predict_ms)
+        });
+        let images = self.next_images(next);
+        if let (Some(laser), false) = (decision_laser, out.aborted) {
+            self.res.laser_checked += 1;
+            self.res.laser_agreed += (laser != rec.bumped) as usize;
+        }
+        let free_moves = decided.free.len() as u8;
+        self.tally(&rec, &out, free_moves, train_ms, predict_ms);
+        images
+    }
+
+    /// Decides from the images at the current pose (eq. 5; S on the first episode), or
+    /// escapes (a turn, not an episode) and decides again at the new heading.
+    fn decide(&mut self, mut images: Vec<Observation>) -> Decided {
+        loop {
             // Ground truth at the decision pose, for every policy: the oracle's choice, and
             // the `trapped` figure (bumps with no free move are no policy's fault). Not timed.
             let free: Vec<Action> = Action::ALL
                 .into_iter()
-                .filter(|&a| oracle_free(&drv, a))
+                .filter(|&a| oracle_free(&self.drv, a))
                 .collect();
             // The laser's labels at the decision pose, as safety_node publishes them.
-            let corridor = drv.safety.detector().corridor();
+            let corridor = self.drv.safety.detector().corridor();
             if let Some(c) = &corridor {
-                ep.on_labels(c.labels());
+                self.ep.on_labels(c.labels());
             }
             let t1 = Instant::now();
-            let Choice::Escape(angle) = ep.decide(learner.as_deref(), images) else {
-                break (free, t1, corridor);
+            let Choice::Escape(angle) = self.ep.decide(self.learner.as_deref(), images) else {
+                return Decided { free, t1, corridor };
             };
-            record(&mut bag, &mut res.warnings, |b| {
-                b.ticks(&drv.take_ticks())?;
-                b.recovery(drv.time_ns(), ep.navigator().episode() as u32)
+            record(&mut self.bag, &mut self.res.warnings, |b| {
+                b.ticks(&self.drv.take_ticks())?;
+                b.recovery(self.drv.time_ns(), self.ep.navigator().episode() as u32)
             });
-            drv.recover(angle);
-            ep.recovery_done();
-            res.escapes += 1;
-            res.escapes_trapped += free.is_empty() as usize;
-            images = still_images(&mut drv, &mut ep);
-        };
-        let first = ep.navigator().pending().map(|d| d.rule) == Some(SelectionRule::First);
-        // The oracle overrides eq. 5's draw, but not Algorithm 1's first move (S).
-        if learner.is_none() && spec.model == Policy::Oracle && !first && !free.is_empty() {
-            ep.navigator_mut()
-                .override_action(free[oracle_rng.random_range(0..free.len())]);
+            self.drv.recover(angle);
+            self.ep.recovery_done();
+            self.res.escapes += 1;
+            self.res.escapes_trapped += free.is_empty() as usize;
+            images = still_images(&mut self.drv, &mut self.ep);
         }
-        let predict_ms = t1.elapsed().as_secs_f64() * 1e3;
-        let decision = ep.navigator().pending().expect("a decision is pending");
-        let action = decision.action;
-        // What the laser said of the move taken, to compare with the bump it meets.
-        let decision_laser = corridor.as_ref().map(|c| c.free[action.index()]);
-        record(&mut bag, &mut res.warnings, |b| {
-            b.ticks(&drv.take_ticks())?;
-            b.decision(drv.time_ns(), i as u32, decision, corridor.as_ref())
+    }
+
+    /// Starts and runs the move, feeding the loop the frames taken before any bump (the
+    /// driver keeps only those, as the loop wants).
+    fn execute(&mut self, action: Action) -> MoveOutcome {
+        self.ep.started();
+        let mut out = self.drv.execute(action);
+        record(&mut self.bag, &mut self.res.warnings, |b| {
+            b.ticks(&self.drv.take_ticks())
         });
-        ep.started();
-        let out = drv.execute(action);
-        record(&mut bag, &mut res.warnings, |b| b.ticks(&drv.take_ticks()));
-        res.reverse_failures += out.reverse_failed as usize;
-        // The driver keeps only the frames taken before a bump, as the loop wants.
-        for (f, labels) in out.frames {
+        self.res.reverse_failures += out.reverse_failed as usize;
+        for (f, labels) in std::mem::take(&mut out.frames) {
             if let Some(c) = labels {
-                ep.on_labels(c.labels());
+                self.ep.on_labels(c.labels());
             }
-            ep.on_frame(f);
+            self.ep.on_frame(f);
         }
+        out
+    }
 
-        // Algorithm 1: label the decision by the outcome, train the head of the move taken.
-        let t0 = Instant::now();
-        let (rec, next) = ep.finish(learner.as_deref_mut(), out.bumped, out.aborted);
-        let train_ms = t0.elapsed().as_secs_f64() * 1e3;
-        bumps.push(rec.bumped);
-        // Reference policies have no probabilities: their bumps weigh 1 in L_W.
-        p_taken.push(rec.bump_weight());
-        record(&mut bag, &mut res.warnings, |b| {
-            let w = windows(&bumps, &p_taken, WINDOW);
-            b.episode(drv.time_ns(), &rec, w.last(), train_ms, predict_ms)
-        });
-
-        // The next decision's images: the later half of this move's frames, or, after a
-        // reverse or a recovery turn, frames taken standing at the new pose.
-        images = match next {
+    /// The next decision's images: the later half of this move's frames, or, after a
+    /// reverse or a recovery turn, frames taken standing at the new pose.
+    fn next_images(&mut self, next: Next) -> Vec<Observation> {
+        match next {
             Next::Decide(imgs) => imgs,
-            Next::Wait => still_images(&mut drv, &mut ep),
+            Next::Wait => still_images(&mut self.drv, &mut self.ep),
             Next::Recover(angle) => {
-                record(&mut bag, &mut res.warnings, |b| {
-                    b.recovery(drv.time_ns(), ep.navigator().episode() as u32)
+                record(&mut self.bag, &mut self.res.warnings, |b| {
+                    b.recovery(self.drv.time_ns(), self.ep.navigator().episode() as u32)
                 });
-                drv.recover(angle);
-                ep.recovery_done();
-                res.recoveries += 1;
-                still_images(&mut drv, &mut ep)
+                self.drv.recover(angle);
+                self.ep.recovery_done();
+                self.res.recoveries += 1;
+                still_images(&mut self.drv, &mut self.ep)
             }
-        };
+        }
+    }
 
+    /// Adds the episode to the results: counters, timings, its row, and a probe score when
+    /// one is due.
+    fn tally(
+        &mut self,
+        rec: &EpisodeRecord,
+        out: &MoveOutcome,
+        free_moves: u8,
+        train_ms: f64,
+        predict_ms: f64,
+    ) {
+        let res = &mut self.res;
         let adaptation = rec.report.as_ref().and_then(|r| r.adaptation);
         res.adaptations.add(adaptation);
-        let sizes = learner
+        let sizes = self
+            .learner
             .as_ref()
             .map(|l| l.layer_sizes())
             .unwrap_or_default();
         res.bumps += rec.bumped as usize;
-        if let (Some(laser), false) = (decision_laser, out.aborted) {
-            res.laser_checked += 1;
-            res.laser_agreed += (laser != rec.bumped) as usize;
-        }
         res.train_ms.push(train_ms);
         res.predict_ms.push(predict_ms);
         res.rows.push(EpisodeRow {
@@ -266,42 +359,54 @@ pub fn run_one(spec: &RunSpec, mut progress: impl FnMut()) -> Result<RunResult, 
             train_ms,
             predict_ms,
             pose: [out.pose.x, out.pose.y, out.pose.theta],
-            free_moves: Some(free.len() as u8),
+            free_moves: Some(free_moves),
         });
         res.layer_sizes.push(sizes);
         let done = res.rows.len();
-        if let (Some(probes), Some(l)) = (&spec.probes, learner.as_deref()) {
-            if done % spec.probe_every.max(1) == 0 || done == spec.episodes {
+        if let (Some(probes), Some(l)) = (&self.spec.probes, self.learner.as_deref()) {
+            if done % self.spec.probe_every.max(1) == 0 || done == self.spec.episodes {
                 res.probe.push(probes.evaluate(l, done));
             }
         }
-        progress();
     }
-    record(&mut bag, &mut res.warnings, |b| b.ticks(&drv.take_ticks()));
-    finish_recording(&mut bag, &mut res.warnings);
-    let w = windows(&bumps, &p_taken, WINDOW);
-    res.l_nw_windows = w.iter().map(|x| x.l_nw).collect();
-    res.l_w_windows = w.iter().map(|x| x.l_w).collect();
-    res.contacts = drv.sim.contacts();
-    // Exploration: distinct 1 m cells the robot ended an episode in over the last half of
-    // the run. A policy can avoid bumps by circling in a free spot; this shows it.
-    let half = res.rows.len() / 2;
-    let mut cells: Vec<(i64, i64)> = res.rows[half..]
+
+    /// Ends the recording, computes the run's metrics, and draws the filters if asked.
+    fn finish(mut self, wall: Instant) -> RunResult {
+        record(&mut self.bag, &mut self.res.warnings, |b| {
+            b.ticks(&self.drv.take_ticks())
+        });
+        finish_recording(&mut self.bag, &mut self.res.warnings);
+        let res = &mut self.res;
+        let w = windows(&self.bumps, &self.p_taken, WINDOW);
+        res.l_nw_windows = w.iter().map(|x| x.l_nw).collect();
+        res.l_w_windows = w.iter().map(|x| x.l_w).collect();
+        res.contacts = self.drv.sim.contacts();
+        res.cells_visited_last_half = cells_visited_last_half(&res.rows);
+        res.wall_s = wall.elapsed().as_secs_f64();
+        // After wall_s: the figure is output, not the run's cost. A failure loses the figure
+        // only.
+        let net = self.learner.as_ref().and_then(|l| l.network());
+        if let (Some(dir), Some(net)) = (&self.spec.filters, net) {
+            let opts = crate::learn::visualize::FilterOptions::default();
+            if let Err(e) = crate::learn::visualize::write_filters(net, dir, &opts) {
+                res.warnings.push(format!("no filter figure: {e}"));
+            }
+        }
+        self.res
+    }
+}
+
+/// Exploration: distinct 1 m cells the robot ended an episode in over the last half of
+/// the run. A policy can avoid bumps by circling in a free spot; this shows it.
+fn cells_visited_last_half(rows: &[EpisodeRow]) -> usize {
+    let half = rows.len() / 2;
+    let mut cells: Vec<(i64, i64)> = rows[half..]
         .iter()
         .map(|r| (r.pose[0].floor() as i64, r.pose[1].floor() as i64))
         .collect();
     cells.sort_unstable();
     cells.dedup();
-    res.cells_visited_last_half = cells.len();
-    res.wall_s = wall.elapsed().as_secs_f64();
-    // After wall_s: the figure is output, not the run's cost. A failure loses the figure only.
-    if let (Some(dir), Some(net)) = (&spec.filters, learner.as_ref().and_then(|l| l.network())) {
-        let opts = crate::learn::visualize::FilterOptions::default();
-        if let Err(e) = crate::learn::visualize::write_filters(net, dir, &opts) {
-            res.warnings.push(format!("no filter figure: {e}"));
-        }
-    }
-    Ok(res)
+    cells.len()
 }
 
 /// The safety settings the experiment uses: the layer's defaults.
