@@ -1,58 +1,51 @@
-//! Closed-loop tests of the safety layer with a kinematic harness written here: a unicycle
-//! integrator (it follows commands, braking at `brake_deceleration` on a sudden stop) and a
-//! ray cast against a few walls and posts for the scans. Not a simulator: just enough world
-//! to exercise Algorithm 1's move / bump / reverse cycle and the watchdog.
+//! Closed-loop tests of the safety layer on the embedded simulator (`radae_nav::sim`): its
+//! worlds, its laser and its differential-drive motion, with a thin actuator model written
+//! here (lag, wheel slip, wheels that spin without moving the robot backwards). Just
+//! enough world, a few walls and posts, to exercise Algorithm 1's move / bump / reverse
+//! cycle and the watchdog.
 
 use radae_nav::checked::Validate;
-use radae_nav::geometry::{normalize_angle, Pose2D, Twist};
+use radae_nav::geometry::{Pose2D, Twist};
 use radae_nav::safety::{
-    CancelReason, Motion, ReverseFailure, SafetyConfig, SafetyEvent, SafetyLayer, SafetyState,
-    ScanError, Sector, Source, StartError, ValidSafetyConfig,
+    BumpEvent, CancelReason, Motion, ReverseFailure, SafetyConfig, SafetyEvent, SafetyLayer,
+    SafetyState, ScanError, Sector, Source, StartError, ValidSafetyConfig,
 };
-use radae_nav::sensors::{LaserScan, Odometry};
+use radae_nav::sensors::LaserScan;
+use radae_nav::sim::{LaserConfig, RobotConfig, SimConfig, Simulator, World};
 use radae_nav::Action;
+use serde_json::{json, Value};
 use std::f64::consts::PI;
 
-/// An obstacle of the test world.
+/// An obstacle of a test world, turned into a map-file shape by [`Obstacle::to_spec`].
 #[derive(Clone, Copy, Debug)]
 enum Obstacle {
-    /// The half-plane beyond the line through `p` with inward normal `n` (unit).
+    /// A wall along the line through `p` with normal `n` (unit, pointing away from the
+    /// robot), long enough to look endless from where the tests drive.
     Wall { p: (f64, f64), n: (f64, f64) },
-    /// A disc.
+    /// A post: a cylinder at `c` of radius `r`.
     Post { c: (f64, f64), r: f64 },
 }
 
+/// Half the length of a test wall, metres: beyond the laser's 30 m range from anywhere a
+/// test drives, so a wall looks like the half-plane it stands for.
+const WALL_HALF_LENGTH: f64 = 40.0;
+
 impl Obstacle {
-    /// Ray (origin o, unit direction d) hit distance.
-    fn ray(&self, o: (f64, f64), d: (f64, f64)) -> Option<f64> {
-        match *self {
+    /// The shape in the map-file format: `("walls" | "obstacles", shape)`.
+    fn to_spec(self) -> (&'static str, Value) {
+        let material = json!({"color": [150, 150, 150]});
+        match self {
             Obstacle::Wall { p, n } => {
-                let den = d.0 * n.0 + d.1 * n.1;
-                if den <= 1e-12 {
-                    return None;
-                }
-                let t = ((p.0 - o.0) * n.0 + (p.1 - o.1) * n.1) / den;
-                (t >= 0.0).then_some(t)
+                let (tx, ty) = (-n.1 * WALL_HALF_LENGTH, n.0 * WALL_HALF_LENGTH);
+                let points = [[p.0 - tx, p.1 - ty], [p.0 + tx, p.1 + ty]];
+                let wall = json!({"points": points, "height": 2.0, "material": material});
+                ("walls", wall)
             }
             Obstacle::Post { c, r } => {
-                let (fx, fy) = (o.0 - c.0, o.1 - c.1);
-                let b = fx * d.0 + fy * d.1;
-                let cc = fx * fx + fy * fy - r * r;
-                let disc = b * b - cc;
-                if disc < 0.0 {
-                    return None;
-                }
-                let t = -b - disc.sqrt();
-                (t >= 0.0).then_some(t)
+                let post = json!({"shape": "cylinder", "center": [c.0, c.1], "radius": r,
+                    "height": 1.0, "material": material});
+                ("obstacles", post)
             }
-        }
-    }
-
-    /// Signed distance from a point to the obstacle's surface (negative inside).
-    fn distance(&self, q: (f64, f64)) -> f64 {
-        match *self {
-            Obstacle::Wall { p, n } => (p.0 - q.0) * n.0 + (p.1 - q.1) * n.1,
-            Obstacle::Post { c, r } => (q.0 - c.0).hypot(q.1 - c.1) - r,
         }
     }
 }
@@ -65,15 +58,74 @@ fn wall_ahead(x: f64) -> Obstacle {
     }
 }
 
+/// The world of `obstacles`, the robot starting at `start`. A world needs a shape: a thin
+/// post far out of laser range stands in for free space.
+fn world(obstacles: &[Obstacle], start: Pose2D) -> World {
+    let far = Obstacle::Post {
+        c: (-25.0, 25.0),
+        r: 0.05,
+    };
+    let mut spec = json!({
+        "name": "safety_test",
+        "floor": {"color": [90, 90, 90]},
+        "lighting": {"ambient": 0.7, "diffuse": 0.3},
+        "starts": [{"x": start.x, "y": start.y, "theta_deg": start.theta.to_degrees()}],
+        "walls": [],
+        "obstacles": [],
+    });
+    for o in obstacles.iter().chain([&far]) {
+        let (list, shape) = o.to_spec();
+        spec[list].as_array_mut().unwrap().push(shape);
+    }
+    World::from_json_str(&spec.to_string()).expect("a valid test world")
+}
+
+/// The simulator's parameters for the layer's configuration: the laser where `cfg` says it
+/// is (on the robot's x axis, facing forward), exact ranges, and a base that follows
+/// commands braking no harder than `brake_deceleration` (turning ten times as hard).
+fn sim_config(cfg: &ValidSafetyConfig, fov: (f64, f64), beams: usize) -> SimConfig {
+    let lp = cfg.laser_pose;
+    assert!(
+        lp.y == 0.0 && lp.theta == 0.0,
+        "the sim mounts the laser on the x axis"
+    );
+    SimConfig {
+        robot: RobotConfig {
+            radius: cfg.robot_radius,
+            // The layer limits speeds; the base does not.
+            max_linear: 10.0,
+            max_angular: 10.0,
+            max_linear_accel: cfg.brake_deceleration,
+            max_angular_accel: 10.0 * cfg.brake_deceleration,
+            ..RobotConfig::default()
+        },
+        laser: LaserConfig {
+            mount_x: lp.x,
+            beams,
+            angle_min: fov.0,
+            angle_max: fov.1,
+            range_min: 0.02,
+            range_max: 30.0,
+            noise_sigma: 0.0,
+            ..LaserConfig::default()
+        },
+        ..SimConfig::default()
+    }
+}
+
 struct Harness {
     layer: SafetyLayer,
     cfg: ValidSafetyConfig,
-    /// Ground truth, which odometry reports exactly.
-    pose: Pose2D,
-    vel: Twist,
+    /// The world, the robot's ground truth (which odometry reports exactly) and the laser.
+    sim: Simulator,
+    obstacles: Vec<Obstacle>,
+    /// The layer's last command.
     cmd: Twist,
+    /// The command the base is following now (after the actuator lag).
+    applied: Twist,
+    /// Time, s: the stamp of every message (the simulator's clock restarts when an
+    /// obstacle is added).
     t: f64,
-    world: Vec<Obstacle>,
     scans_on: bool,
     odom_on: bool,
     /// Multiplies backward motion (0: the robot is stuck when reversing).
@@ -89,6 +141,8 @@ struct Harness {
     commands: Vec<(f64, Twist, Source)>,
     /// Smallest ground-truth clearance seen.
     min_clearance: f64,
+    /// Contacts counted by simulators replaced by [`Harness::add_obstacle`].
+    earlier_contacts: u64,
     /// Stops returned by on_scan, with their time.
     immediate_stops: Vec<f64>,
     next_scan: f64,
@@ -101,75 +155,80 @@ const ODOM_PERIOD: f64 = 0.01;
 const TICK_PERIOD: f64 = 0.02;
 
 impl Harness {
-    fn new(cfg: ValidSafetyConfig, world: Vec<Obstacle>) -> Self {
-        let mut h = Harness {
+    fn new(cfg: ValidSafetyConfig, obstacles: Vec<Obstacle>) -> Self {
+        Harness::with_laser(
+            cfg,
+            obstacles,
+            (-135f64.to_radians(), 135f64.to_radians()),
+            1081,
+        )
+    }
+
+    fn with_laser(
+        cfg: ValidSafetyConfig,
+        obstacles: Vec<Obstacle>,
+        laser_fov: (f64, f64),
+        laser_beams: usize,
+    ) -> Self {
+        let start = Pose2D::default();
+        let sim_cfg = sim_config(&cfg, laser_fov, laser_beams);
+        let sim = Simulator::with_config(world(&obstacles, start), 0, 1, sim_cfg)
+            .expect("the robot starts clear of the obstacles");
+        Harness {
             layer: SafetyLayer::new(cfg.clone()),
             cfg,
-            pose: Pose2D::default(),
-            vel: Twist::ZERO,
+            min_clearance: sim.clearance(),
+            earlier_contacts: 0,
+            sim,
+            obstacles,
             cmd: Twist::ZERO,
+            applied: Twist::ZERO,
             t: 0.0,
-            world,
             scans_on: true,
             odom_on: true,
             reverse_gain: 1.0,
             lag: 0.0,
             slip: 1.0,
-            laser_fov: (-135f64.to_radians(), 135f64.to_radians()),
-            laser_beams: 1081,
+            laser_fov,
+            laser_beams,
             events: vec![],
             commands: vec![],
-            min_clearance: f64::INFINITY,
             immediate_stops: vec![],
             next_scan: 0.0,
             next_odom: 0.0,
             next_tick: 0.0,
-        };
-        h.min_clearance = h.clearance();
-        h
-    }
-
-    fn clearance(&self) -> f64 {
-        self.world
-            .iter()
-            .map(|o| o.distance((self.pose.x, self.pose.y)) - self.cfg.robot_radius)
-            .fold(f64::INFINITY, f64::min)
-    }
-
-    fn scan(&self) -> LaserScan {
-        let lp = self.cfg.laser_pose;
-        let (ox, oy) = self.pose.transform_point(lp.x, lp.y);
-        let n = self.laser_beams;
-        let (a0, a1) = self.laser_fov;
-        let inc = (a1 - a0) / (n - 1) as f64;
-        let ranges = (0..n)
-            .map(|i| {
-                let a = self.pose.theta + lp.theta + a0 + i as f64 * inc;
-                let d = (a.cos(), a.sin());
-                let r = self
-                    .world
-                    .iter()
-                    .filter_map(|o| o.ray((ox, oy), d))
-                    .fold(f64::INFINITY, f64::min);
-                if r > 30.0 {
-                    f32::INFINITY
-                } else {
-                    r as f32
-                }
-            })
-            .collect();
-        LaserScan {
-            stamp: self.t,
-            angle_min: a0,
-            angle_max: a1,
-            angle_increment: inc,
-            time_increment: 0.0,
-            scan_time: 0.025,
-            range_min: 0.02,
-            range_max: 30.0,
-            ranges,
-            intensities: vec![],
         }
+    }
+
+    /// The robot's true pose.
+    fn pose(&self) -> Pose2D {
+        self.sim.pose()
+    }
+
+    /// Puts the robot at `pose`, at rest.
+    fn place(&mut self, pose: Pose2D) {
+        assert!(self.sim.set_pose(pose), "{pose:?} overlaps an obstacle");
+        self.applied = Twist::ZERO;
+        self.min_clearance = self.min_clearance.min(self.sim.clearance());
+    }
+
+    /// Adds an obstacle with the robot nearly at rest where it stands (the simulator is
+    /// rebuilt around it, the robot at rest; the clock goes on).
+    fn add_obstacle(&mut self, o: Obstacle) {
+        assert!(self.nearly_at_rest(), "add obstacles at rest");
+        self.obstacles.push(o);
+        let pose = self.pose();
+        self.earlier_contacts += self.sim.contacts();
+        let sim_cfg = sim_config(&self.cfg, self.laser_fov, self.laser_beams);
+        self.sim = Simulator::with_config(world(&self.obstacles, pose), 0, 1, sim_cfg)
+            .expect("the new obstacle leaves the robot clear");
+        self.min_clearance = self.min_clearance.min(self.sim.clearance());
+    }
+
+    fn scan(&mut self) -> LaserScan {
+        let mut s = self.sim.laser_scan();
+        s.stamp = self.t;
+        s
     }
 
     fn record_events(&mut self) {
@@ -178,36 +237,35 @@ impl Harness {
         }
     }
 
+    /// What the base does with a command: lags behind it, slips, and may fail to reverse.
+    fn actuate(&mut self) -> Twist {
+        let k = if self.lag > 0.0 { DT / self.lag } else { 1.0 };
+        self.applied.linear += (self.cmd.linear - self.applied.linear) * k;
+        self.applied.angular += (self.cmd.angular - self.applied.angular) * k;
+        let back = if self.applied.linear < 0.0 {
+            self.reverse_gain
+        } else {
+            1.0
+        };
+        Twist::new(
+            self.slip * back * self.applied.linear,
+            self.slip * self.applied.angular,
+        )
+    }
+
     /// Advances the world by one integration step, delivering messages that are due.
     fn step(&mut self) {
-        // The base follows commands, braking no harder than brake_deceleration.
-        let a = self.cfg.brake_deceleration * DT;
-        let k = if self.lag > 0.0 { DT / self.lag } else { 1.0 };
-        let approach = |v: f64, c: f64, a: f64| v + ((c - v) * k).clamp(-a, a);
-        self.vel.linear = approach(self.vel.linear, self.cmd.linear, a);
-        self.vel.angular = approach(self.vel.angular, self.cmd.angular, 10.0 * a);
-        let gain = self.slip
-            * if self.vel.linear < 0.0 {
-                self.reverse_gain
-            } else {
-                1.0
-            };
-        let th = self.pose.theta;
-        self.pose.x += gain * self.vel.linear * th.cos() * DT;
-        self.pose.y += gain * self.vel.linear * th.sin() * DT;
-        self.pose.theta = normalize_angle(th + self.slip * self.vel.angular * DT);
+        let drive = self.actuate();
+        self.sim.step(drive, DT);
         self.t += DT;
-        self.min_clearance = self.min_clearance.min(self.clearance());
+        self.min_clearance = self.min_clearance.min(self.sim.clearance());
 
         let eps = 1e-9;
         if self.t + eps >= self.next_odom {
             self.next_odom += ODOM_PERIOD;
             if self.odom_on {
-                let o = Odometry {
-                    stamp: self.t,
-                    pose: self.pose,
-                    twist: Twist::new(gain * self.vel.linear, self.slip * self.vel.angular),
-                };
+                let mut o = self.sim.odometry();
+                o.stamp = self.t;
                 self.layer.on_odometry(&o);
             }
         }
@@ -215,7 +273,7 @@ impl Harness {
             self.next_scan += self.cfg.scan_period;
             if self.scans_on {
                 let s = self.scan();
-                let out = self.layer.on_scan(&s).expect("harness scans are valid");
+                let out = self.layer.on_scan(&s).expect("simulated scans are valid");
                 if let Some(stop) = out.stop {
                     self.cmd = stop;
                     self.immediate_stops.push(self.t);
@@ -254,6 +312,21 @@ impl Harness {
         );
     }
 
+    /// Whether the robot is nearly at rest (under 1 cm/s and 0.01 rad/s).
+    fn nearly_at_rest(&self) -> bool {
+        let v = self.sim.twist();
+        v.linear.abs() < 0.01 && v.angular.abs() < 0.01
+    }
+
+    /// Runs until the robot is nearly at rest (at most `limit` seconds).
+    fn run_until_at_rest(&mut self, limit: f64) {
+        let end = self.t + limit;
+        while !self.nearly_at_rest() {
+            assert!(self.t < end, "still moving after {limit} s");
+            self.step();
+        }
+    }
+
     /// Lets data flow so the watchdog is fresh.
     fn warm_up(&mut self) {
         self.run_for(0.1);
@@ -281,6 +354,12 @@ impl Harness {
             );
         }
     }
+
+    /// No contact with any obstacle so far (the simulator's ground truth).
+    fn assert_no_contact(&self) {
+        let contacts = self.earlier_contacts + self.sim.contacts();
+        assert_eq!(contacts, 0, "clearance {}", self.min_clearance);
+    }
 }
 
 fn is_bump(e: &SafetyEvent) -> bool {
@@ -294,31 +373,41 @@ fn reverse_end(e: &SafetyEvent) -> bool {
     )
 }
 
+/// Each move run to completion in free space from a tilted, off-centre pose: the move, the
+/// harness, the start pose and the completion pose.
+fn completed_moves() -> Vec<(Action, Harness, Pose2D, Pose2D)> {
+    Action::ALL
+        .into_iter()
+        .map(|action| {
+            let mut h = Harness::new(ValidSafetyConfig::default(), vec![]);
+            h.place(Pose2D::new(0.3, -0.2, 0.4));
+            h.warm_up();
+            let start = h.pose();
+            h.layer.start_move(action).unwrap();
+            assert_eq!(h.layer.state(), SafetyState::Moving(action));
+            let e = h.run_until(20.0, |e| matches!(e, SafetyEvent::MoveCompleted { .. }));
+            let SafetyEvent::MoveCompleted { pose, .. } = e else {
+                unreachable!()
+            };
+            (action, h, start, pose)
+        })
+        .collect()
+}
+
 #[test]
-fn moves_complete_within_tolerance_under_the_limits() {
-    let cfg = ValidSafetyConfig::default();
-    for action in Action::ALL {
-        let mut h = Harness::new(cfg.clone(), vec![]);
-        h.pose = Pose2D::new(0.3, -0.2, 0.4);
-        h.warm_up();
-        let start = h.pose;
-        h.layer.start_move(action).unwrap();
-        assert_eq!(h.layer.state(), SafetyState::Moving(action));
-        let e = h.run_until(20.0, |e| matches!(e, SafetyEvent::MoveCompleted { .. }));
+fn moves_complete_at_their_goal() {
+    for (action, h, start, pose) in completed_moves() {
         let turn = match action {
-            Action::Left => cfg.turn_angle,
+            Action::Left => h.cfg.turn_angle,
             Action::Straight => 0.0,
-            Action::Right => -cfg.turn_angle,
+            Action::Right => -h.cfg.turn_angle,
         };
         let th = start.theta + turn;
         let goal = Pose2D::new(
-            start.x + cfg.move_delta * th.cos(),
-            start.y + cfg.move_delta * th.sin(),
+            start.x + h.cfg.move_delta * th.cos(),
+            start.y + h.cfg.move_delta * th.sin(),
             th,
         );
-        let SafetyEvent::MoveCompleted { pose, .. } = e else {
-            unreachable!()
-        };
         // Tolerances: the goal tolerance plus the stop ramp lands inside it; the heading is
         // held by the drive's heading loop.
         assert!(
@@ -326,38 +415,57 @@ fn moves_complete_within_tolerance_under_the_limits() {
             "{action}: {pose:?} vs {goal:?}"
         );
         assert!(pose.heading_error(&goal) <= 1.5f64.to_radians(), "{action}");
-        // Completed means stopped.
-        h.run_for(0.1);
-        assert!(
-            h.pose.distance(&pose) < 0.005,
-            "still moving after completion"
-        );
-        assert_eq!(h.layer.state(), SafetyState::Idle);
-        assert_eq!(h.layer.last_safe_pose(), Some(pose));
-        h.assert_limits();
-        assert!(
-            h.commands.iter().any(|c| c.1.linear > 0.29),
-            "never reached speed"
-        );
+        assert_eq!(h.layer.last_safe_pose(), Some(pose), "{action}");
     }
 }
 
 #[test]
-fn bump_stops_at_once_and_reverse_retraces_the_path() {
-    let cfg = ValidSafetyConfig::default();
-    // A wall 0.9 m ahead: a 1 m straight move cannot complete.
-    let mut h = Harness::new(cfg.clone(), vec![wall_ahead(0.9)]);
+fn a_completed_move_stands_still_and_kept_the_limits() {
+    for (action, mut h, _, pose) in completed_moves() {
+        // Completed means stopped.
+        h.run_for(0.1);
+        assert!(
+            h.pose().distance(&pose) < 0.005,
+            "{action}: still moving after completion"
+        );
+        assert_eq!(h.layer.state(), SafetyState::Idle);
+        h.assert_limits();
+        assert!(
+            h.commands.iter().any(|c| c.1.linear > 0.29),
+            "{action}: never reached speed"
+        );
+    }
+}
+
+/// A 1 m straight move toward a wall 0.9 m ahead, run to its bump: the harness, the start
+/// pose and the bump.
+fn bumped_into_wall_ahead() -> (Harness, Pose2D, BumpEvent) {
+    let mut h = Harness::new(ValidSafetyConfig::default(), vec![wall_ahead(0.9)]);
     h.warm_up();
-    let start = h.pose;
+    let start = h.pose();
     h.layer.start_move(Action::Straight).unwrap();
-    let e = h.run_until(10.0, is_bump);
-    let SafetyEvent::Bumped(b) = e else {
+    let SafetyEvent::Bumped(b) = h.run_until(10.0, is_bump) else {
         unreachable!()
     };
+    (h, start, b)
+}
+
+#[test]
+fn a_bump_ahead_is_reported_within_the_stop_distance() {
+    let (h, _, b) = bumped_into_wall_ahead();
     assert_eq!(b.interrupted, Action::Straight);
     assert_eq!(b.motion, Motion::Forward);
-    assert!(b.distance <= cfg.stop_distance && b.distance > 0.0, "{b:?}");
-    assert!(b.bearing.abs() < 0.05);
+    assert!(
+        b.distance <= h.cfg.stop_distance && b.distance > 0.0,
+        "{b:?}"
+    );
+    assert!(b.bearing.abs() < 0.05, "{b:?}");
+    assert_eq!(h.layer.diagnostics().bumps, 1);
+}
+
+#[test]
+fn a_bump_stops_the_robot_from_the_scan_callback() {
+    let (mut h, _, b) = bumped_into_wall_ahead();
     // The stop came out of the scan callback itself, at the bump's stamp.
     assert_eq!(h.immediate_stops.len(), 1);
     assert!((h.immediate_stops[0] - b.stamp).abs() < 1e-9);
@@ -367,7 +475,11 @@ fn bump_stops_at_once_and_reverse_retraces_the_path() {
     let before = h.commands.len();
     h.run_for(TICK_PERIOD + DT);
     assert_eq!(h.commands[before].1, Twist::ZERO);
+}
 
+#[test]
+fn the_reverse_after_a_bump_returns_to_the_safe_pose() {
+    let (mut h, start, _) = bumped_into_wall_ahead();
     let e = h.run_until(30.0, reverse_end);
     let SafetyEvent::ReverseFinished {
         position_error,
@@ -377,18 +489,24 @@ fn bump_stops_at_once_and_reverse_retraces_the_path() {
         panic!("reverse failed: {e:?}")
     };
     assert!(position_error <= 0.05 && heading_error <= 5f64.to_radians());
-    assert!(h.pose.distance(&start) <= 0.05, "{:?}", h.pose);
-    assert!(h.pose.heading_error(&start) <= 5f64.to_radians());
+    assert!(h.pose().distance(&start) <= 0.05, "{:?}", h.pose());
+    assert!(h.pose().heading_error(&start) <= 5f64.to_radians());
     assert_eq!(h.layer.state(), SafetyState::Idle);
+    assert_eq!(h.layer.diagnostics().reverses_finished, 1);
+}
+
+#[test]
+fn a_bump_and_its_reverse_keep_the_margin_and_the_limits() {
+    let (mut h, _, _) = bumped_into_wall_ahead();
+    h.run_until(30.0, reverse_end);
     // No contact, and the margin held to within one scan period of travel.
-    let scan_travel = cfg.max_linear_speed * cfg.scan_period;
+    let scan_travel = h.cfg.max_linear_speed * h.cfg.scan_period;
     assert!(
-        h.min_clearance >= cfg.margin - scan_travel,
+        h.min_clearance >= h.cfg.margin - scan_travel,
         "clearance {}",
         h.min_clearance
     );
-    assert_eq!(h.layer.diagnostics().bumps, 1);
-    assert_eq!(h.layer.diagnostics().reverses_finished, 1);
+    h.assert_no_contact();
     h.assert_limits();
 }
 
@@ -399,9 +517,9 @@ fn reverse_undoes_the_turn_of_l_and_r() {
         // A wall parallel to x at |y| = 0.9: the 45 deg drive runs into it.
         let n = if y > 0.0 { (0.0, 1.0) } else { (0.0, -1.0) };
         let mut h = Harness::new(cfg.clone(), vec![Obstacle::Wall { p: (0.0, y), n }]);
-        h.pose = Pose2D::new(0.0, 0.0, 0.1);
+        h.place(Pose2D::new(0.0, 0.0, 0.1));
         h.warm_up();
-        let start = h.pose;
+        let start = h.pose();
         h.layer.start_move(action).unwrap();
         let SafetyEvent::Bumped(b) = h.run_until(15.0, is_bump) else {
             unreachable!()
@@ -412,9 +530,13 @@ fn reverse_undoes_the_turn_of_l_and_r() {
             matches!(e, SafetyEvent::ReverseFinished { .. }),
             "{action}: {e:?}"
         );
-        assert!(h.pose.distance(&start) <= 0.05, "{action}: {:?}", h.pose);
         assert!(
-            h.pose.heading_error(&start) <= 5f64.to_radians(),
+            h.pose().distance(&start) <= 0.05,
+            "{action}: {:?}",
+            h.pose()
+        );
+        assert!(
+            h.pose().heading_error(&start) <= 5f64.to_radians(),
             "{action}"
         );
         assert!(h.min_clearance > 0.0);
@@ -431,7 +553,7 @@ fn moves_and_reverses_hold_their_tolerances_with_actuator_lag_and_slip() {
         h.lag = 0.1;
         h.slip = 0.9;
         h.warm_up();
-        let start = h.pose;
+        let start = h.pose();
         h.layer.start_move(action).unwrap();
         let SafetyEvent::MoveCompleted { pose, .. } =
             h.run_until(30.0, |e| matches!(e, SafetyEvent::MoveCompleted { .. }))
@@ -449,7 +571,7 @@ fn moves_and_reverses_hold_their_tolerances_with_actuator_lag_and_slip() {
         assert!(pose.heading_error(&goal) <= 1.5f64.to_radians(), "{action}");
         h.run_for(0.5);
         assert!(
-            h.pose.distance(&pose) <= 0.001,
+            h.pose().distance(&pose) <= 0.001,
             "{action}: kept moving after completion"
         );
 
@@ -469,7 +591,7 @@ fn moves_and_reverses_hold_their_tolerances_with_actuator_lag_and_slip() {
             matches!(e, SafetyEvent::ReverseFinished { .. }),
             "{action}: {e:?}"
         );
-        assert!(h.pose.distance(&start) <= 0.05 && h.pose.heading_error(&start) <= 0.087);
+        assert!(h.pose().distance(&start) <= 0.05 && h.pose().heading_error(&start) <= 0.087);
         assert!(h.min_clearance > 0.0);
     }
 }
@@ -486,7 +608,7 @@ fn bump_during_rotation_reverses_in_place() {
     };
     let mut h = Harness::new(cfg.clone(), vec![post]);
     h.warm_up();
-    let start = h.pose;
+    let start = h.pose();
     h.layer.start_move(Action::Left).unwrap();
     let SafetyEvent::Bumped(ev) = h.run_until(5.0, is_bump) else {
         unreachable!()
@@ -495,7 +617,7 @@ fn bump_during_rotation_reverses_in_place() {
     assert!(ev.distance < 0.0);
     let e = h.run_until(10.0, reverse_end);
     assert!(matches!(e, SafetyEvent::ReverseFinished { .. }), "{e:?}");
-    assert!(h.pose.distance(&start) <= 0.05);
+    assert!(h.pose().distance(&start) <= 0.05);
     // The right turn looks away from the post: it goes ahead.
     h.layer.start_move(Action::Right).unwrap();
     h.run_until(20.0, |e| matches!(e, SafetyEvent::MoveCompleted { .. }));
@@ -515,10 +637,10 @@ fn start_into_a_blocked_direction_bumps_before_moving() {
     assert_eq!(h.layer.state(), SafetyState::Reversing);
 }
 
-#[test]
-fn watchdog_zeroes_velocity_within_150_ms_when_scans_stop() {
-    let cfg = ValidSafetyConfig::default();
-    let mut h = Harness::new(cfg.clone(), vec![]);
+/// A straight move at speed whose scans stop: the harness and the stamp of the last scan
+/// the layer had, after 0.15 s without scans.
+fn scans_stop_mid_move() -> (Harness, f64) {
+    let mut h = Harness::new(ValidSafetyConfig::default(), vec![]);
     h.warm_up();
     h.layer.start_move(Action::Straight).unwrap();
     h.run_for(1.5);
@@ -526,6 +648,12 @@ fn watchdog_zeroes_velocity_within_150_ms_when_scans_stop() {
     h.scans_on = false;
     let last_scan = h.layer.diagnostics().last_scan_stamp.unwrap();
     h.run_for(0.15);
+    (h, last_scan)
+}
+
+#[test]
+fn watchdog_zeroes_velocity_within_150_ms_when_scans_stop() {
+    let (h, last_scan) = scans_stop_mid_move();
     let first_zero = h
         .commands
         .iter()
@@ -543,6 +671,11 @@ fn watchdog_zeroes_velocity_within_150_ms_when_scans_stop() {
         .iter()
         .filter(|(t, _, _)| *t >= first_zero)
         .all(|(_, c, _)| *c == Twist::ZERO));
+}
+
+#[test]
+fn a_watchdog_trip_is_reported() {
+    let (h, _) = scans_stop_mid_move();
     assert_eq!(h.layer.state(), SafetyState::Stale);
     assert_eq!(h.layer.diagnostics().watchdog_trips, 1);
     assert!(h
@@ -550,15 +683,20 @@ fn watchdog_zeroes_velocity_within_150_ms_when_scans_stop() {
         .iter()
         .any(|(_, e)| matches!(e, SafetyEvent::WatchdogTripped { .. })));
     let age = h.layer.diagnostics().time_since_last_scan(h.t).unwrap();
-    assert!(age >= 0.149);
-    // Scans return: the move resumes, ramping up from rest, and completes.
+    assert!(age >= 0.149, "{age}");
+}
+
+#[test]
+fn a_move_resumes_and_completes_when_scans_return() {
+    let (mut h, _) = scans_stop_mid_move();
+    // The move resumes, ramping up from rest, and completes.
     h.scans_on = true;
     h.run_until(10.0, |e| matches!(e, SafetyEvent::MoveCompleted { .. }));
     assert!(h
         .events
         .iter()
         .any(|(_, e)| matches!(e, SafetyEvent::WatchdogCleared)));
-    assert!(h.pose.x > 0.98 && h.pose.x < 1.01, "{:?}", h.pose);
+    assert!(h.pose().x > 0.98 && h.pose().x < 1.01, "{:?}", h.pose());
     h.assert_limits();
 }
 
@@ -581,18 +719,24 @@ fn watchdog_zeroes_velocity_when_odometry_stops() {
     assert_eq!(h.layer.state(), SafetyState::Stale);
 }
 
-#[test]
-fn teleop_overrides_the_learner_and_safety_overrides_teleop() {
+/// A straight move 0.5 s under way when a teleoperation command (returned) arrives and
+/// runs for 0.3 s; the nearest wall is far.
+fn teleop_during_a_move() -> (Harness, Twist) {
     let cfg = ValidSafetyConfig::default();
     let x = cfg.inflated_radius() + cfg.stop_distance / 2.0;
-    let mut h = Harness::new(cfg.clone(), vec![wall_ahead(x + 2.0)]);
+    let mut h = Harness::new(cfg, vec![wall_ahead(x + 2.0)]);
     h.warm_up();
     h.layer.start_move(Action::Straight).unwrap();
     h.run_for(0.5);
-    // Teleop takes over and cancels the move.
     let teleop = Twist::new(0.1, 0.2);
     h.layer.on_teleop(teleop, h.t);
     h.run_for(0.3);
+    (h, teleop)
+}
+
+#[test]
+fn teleop_cancels_the_move_and_takes_over() {
+    let (mut h, teleop) = teleop_during_a_move();
     assert!(h.events.iter().any(|(_, e)| matches!(
         e,
         SafetyEvent::MoveCancelled {
@@ -607,13 +751,22 @@ fn teleop_overrides_the_learner_and_safety_overrides_teleop() {
         Err(StartError::Teleop),
         "no move while teleop is in control"
     );
-    // Teleop times out: the layer idles and accepts moves again.
-    h.run_for(cfg.teleop_timeout + 0.3);
+}
+
+#[test]
+fn teleop_times_out_and_moves_are_accepted_again() {
+    let (mut h, _) = teleop_during_a_move();
+    h.run_for(h.cfg.teleop_timeout + 0.3);
     assert_eq!(h.layer.state(), SafetyState::Idle);
     assert_eq!(h.layer.output().1, Source::Idle);
+    assert_eq!(h.layer.start_move(Action::Left), Ok(()));
+}
 
-    // Now close to a wall: teleop forward is blocked, teleop backward and turning are not.
-    let mut h = Harness::new(cfg.clone(), vec![wall_ahead(x)]);
+#[test]
+fn safety_blocks_teleop_into_a_wall_but_not_away_from_it() {
+    let cfg = ValidSafetyConfig::default();
+    let x = cfg.inflated_radius() + cfg.stop_distance / 2.0;
+    let mut h = Harness::new(cfg, vec![wall_ahead(x)]);
     h.warm_up();
     for _ in 0..20 {
         h.layer.on_teleop(Twist::new(0.2, 0.0), h.t);
@@ -622,6 +775,7 @@ fn teleop_overrides_the_learner_and_safety_overrides_teleop() {
     assert_eq!(h.layer.output(), (Twist::ZERO, Source::Safety));
     assert!(h.layer.diagnostics().teleop_blocked_ticks > 0);
     assert!(h.min_clearance > 0.0);
+    h.assert_no_contact();
     for _ in 0..20 {
         h.layer.on_teleop(Twist::new(-0.1, 0.0), h.t);
         h.run_for(0.02);
@@ -639,7 +793,7 @@ fn a_cancelled_move_coasting_into_an_obstacle_is_stopped() {
     h.layer.start_move(Action::Straight).unwrap();
     // Cancel at full speed, shortly before the bump would have come: the ramp-down would
     // carry the robot on, unsupervised by a move, into the stop distance.
-    while h.pose.x < 0.44 {
+    while h.pose().x < 0.44 {
         h.step();
     }
     assert!(h.layer.cancel());
@@ -651,7 +805,7 @@ fn a_cancelled_move_coasting_into_an_obstacle_is_stopped() {
             .any(|c| c.0 > t_cancel && c.2 == Source::Safety);
     assert!(stopped_by_safety);
     // Ramping down at max_linear_accel alone would have ended near x = 0.53.
-    assert!(h.pose.x < 0.51, "{:?}", h.pose);
+    assert!(h.pose().x < 0.51, "{:?}", h.pose());
     assert!(h.min_clearance >= cfg.margin);
     assert!(
         !h.events.iter().any(|(_, e)| is_bump(e)),
@@ -717,10 +871,7 @@ fn rear_config() -> ValidSafetyConfig {
 }
 
 fn rear_harness(world: Vec<Obstacle>) -> Harness {
-    let mut h = Harness::new(rear_config(), world);
-    h.laser_fov = (-PI, PI - 2.0 * PI / 1440.0);
-    h.laser_beams = 1440;
-    h
+    Harness::with_laser(rear_config(), world, (-PI, PI - 2.0 * PI / 1440.0), 1440)
 }
 
 #[test]
@@ -731,11 +882,12 @@ fn bump_behind_aborts_the_reverse() {
     h.warm_up();
     h.layer.start_move(Action::Straight).unwrap();
     h.run_until(10.0, is_bump);
+    h.run_until_at_rest(2.0);
     let rear = Obstacle::Wall {
-        p: (h.pose.x - cfg.inflated_radius() - 0.15, 0.0),
+        p: (h.pose().x - cfg.inflated_radius() - 0.15, 0.0),
         n: (-1.0, 0.0),
     };
-    h.world.push(rear);
+    h.add_obstacle(rear);
     let e = h.run_until(20.0, reverse_end);
     let SafetyEvent::ReverseFailed {
         reason,
@@ -748,14 +900,14 @@ fn bump_behind_aborts_the_reverse() {
     assert!(matches!(reason, ReverseFailure::BumpBehind { .. }), "{e:?}");
     assert!(position_error > 0.05, "reported how far off it is");
     // It stopped: no motion afterwards, no contact with either wall.
-    let p = h.pose;
+    let p = h.pose();
     h.run_for(1.0);
-    assert!(h.pose.distance(&p) < 0.02);
+    assert!(h.pose().distance(&p) < 0.02);
     assert!(h.min_clearance > 0.0, "{}", h.min_clearance);
     assert_eq!(h.layer.state(), SafetyState::Idle);
     assert_eq!(h.layer.diagnostics().reverses_failed, 1);
     // The next move starts from where the robot stands.
-    assert!(h.layer.last_safe_pose().unwrap().distance(&h.pose) < 0.02);
+    assert!(h.layer.last_safe_pose().unwrap().distance(&h.pose()) < 0.02);
 }
 
 #[test]
@@ -847,7 +999,7 @@ fn random_moves_keep_the_margin_and_every_reverse_ends_near_the_safe_pose() {
         // middle, as an operator would, with a random heading.
         if streak >= 4 {
             streak = 0;
-            h.pose = Pose2D::new(0.0, 0.0, rng.random_range(-PI..PI));
+            h.place(Pose2D::new(0.0, 0.0, rng.random_range(-PI..PI)));
             h.warm_up();
         }
         let action = Action::ALL[rng.random_range(0..3)];
@@ -871,8 +1023,8 @@ fn random_moves_keep_the_margin_and_every_reverse_ends_near_the_safe_pose() {
                     finished += 1;
                     // Ground truth agrees with the report (odometry is exact here).
                     let start = h.layer.last_safe_pose().unwrap();
-                    assert!(h.pose.distance(&start) <= 0.05, "move {moves}");
-                    assert!(h.pose.heading_error(&start) <= 5f64.to_radians());
+                    assert!(h.pose().distance(&start) <= 0.05, "move {moves}");
+                    assert!(h.pose().heading_error(&start) <= 5f64.to_radians());
                 }
                 // Without a rear sector only a timeout can fail a reverse, and there is no
                 // reason for one here.
@@ -907,7 +1059,7 @@ fn recovery_turn_rotates_in_place_without_driving() {
     // A wall 0.45 m ahead: every move would bump, a turn in place must not.
     let mut h = Harness::new(cfg.clone(), vec![wall_ahead(0.7)]);
     h.warm_up();
-    let start = h.pose;
+    let start = h.pose();
     h.layer
         .start_recovery_turn(std::f64::consts::PI * 0.999)
         .unwrap();
