@@ -451,37 +451,13 @@ impl ReverseExecutor {
                     self.limiter.reset(Twist::ZERO, now);
                     return (Twist::ZERO, self.status);
                 }
-                ReversePhase::Drive { mut k } => {
-                    let last = self.waypoints.len() - 1;
-                    let d = |w: (f64, f64)| (w.0 - pose.x).hypot(w.1 - pose.y);
-                    while k < last && d(self.waypoints[k]) < LOOKAHEAD {
-                        k += 1;
+                ReversePhase::Drive { k } => match self.drive(k, pose) {
+                    Some(cmd) => break cmd,
+                    None => {
+                        self.phase = ReversePhase::EndDrive;
+                        continue;
                     }
-                    self.phase = ReversePhase::Drive { k };
-                    let back = normalize_angle(pose.theta + std::f64::consts::PI);
-                    let goal = self.waypoints[last];
-                    if k == last && d(goal) < NEAR_GOAL {
-                        // Close the along-track gap only, without steering.
-                        let (s, co) = back.sin_cos();
-                        let proj = (goal.0 - pose.x) * co + (goal.1 - pose.y) * s;
-                        if proj <= c.goal_tolerance {
-                            self.phase = ReversePhase::EndDrive;
-                            continue;
-                        }
-                        let v = braking_speed(proj, c.reverse_speed, c.max_linear_accel);
-                        break Twist::new(-v, 0.0);
-                    }
-                    let w = self.waypoints[k];
-                    let e = normalize_angle((w.1 - pose.y).atan2(w.0 - pose.x) - back);
-                    let rem = d(w) + self.remaining_from[k];
-                    let v = if e.abs() > TURN_FIRST {
-                        0.0
-                    } else {
-                        braking_speed(rem, c.reverse_speed, c.max_linear_accel) * e.cos()
-                    };
-                    let omega = (K_PURSUIT * e).clamp(-c.max_angular_speed, c.max_angular_speed);
-                    break Twist::new(-v, omega);
-                }
+                },
                 ReversePhase::EndDrive => {
                     if self.limiter.last() == Twist::ZERO {
                         self.phase = ReversePhase::Rotate;
@@ -501,21 +477,7 @@ impl ReverseExecutor {
                 ReversePhase::EndRotate => {
                     if self.limiter.last() == Twist::ZERO {
                         self.phase = ReversePhase::Done;
-                        let (position_error, heading_error) = self.errors(pose);
-                        self.status = if position_error <= c.reverse_position_tolerance
-                            && heading_error <= c.reverse_heading_tolerance
-                        {
-                            ReverseStatus::Finished {
-                                position_error,
-                                heading_error,
-                            }
-                        } else {
-                            ReverseStatus::Failed {
-                                reason: ReverseFailure::OutOfTolerance,
-                                position_error,
-                                heading_error,
-                            }
-                        };
+                        self.status = self.final_status(pose);
                         return (Twist::ZERO, self.status);
                     }
                     break Twist::ZERO;
@@ -524,6 +486,61 @@ impl ReverseExecutor {
             }
         };
         (self.limiter.limit(desired, now), self.status)
+    }
+
+    /// The drive back along the recorded path from waypoint `k`: pure pursuit of the
+    /// waypoints, then the along-track gap to the last one closed without steering. None
+    /// once the gap is within `goal_tolerance` (the drive is over).
+    fn drive(&mut self, mut k: usize, pose: Pose2D) -> Option<Twist> {
+        let c = &self.cfg.clone();
+        let last = self.waypoints.len() - 1;
+        let d = |w: (f64, f64)| (w.0 - pose.x).hypot(w.1 - pose.y);
+        while k < last && d(self.waypoints[k]) < LOOKAHEAD {
+            k += 1;
+        }
+        self.phase = ReversePhase::Drive { k };
+        let back = normalize_angle(pose.theta + std::f64::consts::PI);
+        let goal = self.waypoints[last];
+        if k == last && d(goal) < NEAR_GOAL {
+            // Close the along-track gap only, without steering.
+            let (s, co) = back.sin_cos();
+            let proj = (goal.0 - pose.x) * co + (goal.1 - pose.y) * s;
+            if proj <= c.goal_tolerance {
+                return None;
+            }
+            let v = braking_speed(proj, c.reverse_speed, c.max_linear_accel);
+            return Some(Twist::new(-v, 0.0));
+        }
+        let w = self.waypoints[k];
+        let e = normalize_angle((w.1 - pose.y).atan2(w.0 - pose.x) - back);
+        let rem = d(w) + self.remaining_from[k];
+        let v = if e.abs() > TURN_FIRST {
+            0.0
+        } else {
+            braking_speed(rem, c.reverse_speed, c.max_linear_accel) * e.cos()
+        };
+        let omega = (K_PURSUIT * e).clamp(-c.max_angular_speed, c.max_angular_speed);
+        Some(Twist::new(-v, omega))
+    }
+
+    /// How the reverse ended at `pose`: finished within the tolerances, or failed.
+    fn final_status(&self, pose: Pose2D) -> ReverseStatus {
+        let c = &self.cfg;
+        let (position_error, heading_error) = self.errors(pose);
+        if position_error <= c.reverse_position_tolerance
+            && heading_error <= c.reverse_heading_tolerance
+        {
+            ReverseStatus::Finished {
+                position_error,
+                heading_error,
+            }
+        } else {
+            ReverseStatus::Failed {
+                reason: ReverseFailure::OutOfTolerance,
+                position_error,
+                heading_error,
+            }
+        }
     }
 
     fn fail(&mut self, reason: ReverseFailure, pose: Pose2D, now: f64) {
