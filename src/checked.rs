@@ -25,7 +25,7 @@
 //! [`SelectionConfig`]: crate::nav::select::SelectionConfig
 //! [`ActionSelector`]: crate::nav::select::ActionSelector
 //! [`NavConfig`]: crate::nav::NavConfig
-//! [`ValidNavConfig`]: crate::nav::ValidNavConfig
+//! [`ValidNavConfig`]: crate::nav::navigator::ValidNavConfig
 //! [`CameraConfig`]: crate::camera::config::CameraConfig
 //! [`ValidCameraConfig`]: crate::camera::config::ValidCameraConfig
 //! [`DriverConfig`]: crate::scip::driver::DriverConfig

@@ -37,13 +37,17 @@
 //! Turning in place never collides (the disc is round). The robot never penetrates.
 //!
 //! # Moves (section 3 of the paper)
-//! [`Action::Straight`]: drive [`MOVE_DELTA`] = 1 m ahead. [`Action::Left`] /
-//! [`Action::Right`]: rotate in place by +45 / -45 degrees ([`TURN_ANGLE`]), then drive
+//! [`Action::Straight`] drives [`MOVE_DELTA`] = 1 m ahead. [`Action::Left`] /
+//! [`Action::Right`] rotate in place by +45 / -45 degrees ([`TURN_ANGLE`]), then drive
 //! 1 m along the new heading. [`move_target`] gives the end pose;
 //! [`World::move_free_distance`], [`Simulator::move_is_free`] and
 //! [`Simulator::free_moves`] sweep the disc (grown by a margin) along the move's straight
 //! part against the ground truth (a disc already touching a shape is blocked only if it
 //! moves closer to it); the `oracle` policy and [`random_walk_bump_rate`] use them.
+//!
+//! [`Action::Straight`]: crate::Action::Straight
+//! [`Action::Left`]: crate::Action::Left
+//! [`Action::Right`]: crate::Action::Right
 //!
 //! # Camera
 //! See [`CameraConfig`]: 105 degrees horizontal field of view, 0.15 m ahead of the centre,
