@@ -11,7 +11,7 @@
 //! the recorded positions to the last safe position (pure pursuit on the robot's rear), then
 //! rotates back to the last safe heading.
 
-use super::config::ValidatedConfig;
+use super::config::ValidSafetyConfig;
 use super::control::{braking_speed, RateLimiter};
 use super::detector::{BumpEvent, Motion, Proximity};
 use crate::action::Action;
@@ -83,7 +83,7 @@ fn record_pose(path: &mut Vec<Pose2D>, pose: Pose2D, spacing: f64) {
 /// Executes one discrete move, closed loop on odometry, recording its path.
 #[derive(Debug, Clone)]
 pub struct MoveExecutor {
-    cfg: ValidatedConfig,
+    cfg: ValidSafetyConfig,
     action: Action,
     start: Pose2D,
     start_time: Option<f64>,
@@ -95,7 +95,7 @@ pub struct MoveExecutor {
     limiter: RateLimiter,
 }
 
-fn limiter_for(cfg: &ValidatedConfig) -> RateLimiter {
+fn limiter_for(cfg: &ValidSafetyConfig) -> RateLimiter {
     RateLimiter::new(
         cfg.max_linear_accel,
         cfg.max_angular_accel,
@@ -107,7 +107,7 @@ fn limiter_for(cfg: &ValidatedConfig) -> RateLimiter {
 impl MoveExecutor {
     /// A move of `action` from `start` (the last safe pose). The clock for `move_timeout`
     /// starts at the first tick.
-    pub fn new(cfg: &ValidatedConfig, action: Action, start: Pose2D) -> Self {
+    pub fn new(cfg: &ValidSafetyConfig, action: Action, start: Pose2D) -> Self {
         let phase = match action {
             Action::Straight => MovePhase::Drive {
                 origin: start,
@@ -135,7 +135,7 @@ impl MoveExecutor {
 
     /// A rotation in place by `angle` from `start`, with no drive: the recovery turn of
     /// [`SafetyLayer::start_recovery_turn`](super::SafetyLayer::start_recovery_turn).
-    pub fn turn_in_place(cfg: &ValidatedConfig, angle: f64, start: Pose2D) -> Self {
+    pub fn turn_in_place(cfg: &ValidSafetyConfig, angle: f64, start: Pose2D) -> Self {
         let action = if angle >= 0.0 {
             Action::Left
         } else {
@@ -343,7 +343,7 @@ enum ReversePhase {
 /// Reverses to the last safe pose by retracing a recorded path backwards.
 #[derive(Debug, Clone)]
 pub struct ReverseExecutor {
-    cfg: ValidatedConfig,
+    cfg: ValidSafetyConfig,
     target: Pose2D,
     path: Vec<Pose2D>,
     waypoints: Vec<(f64, f64)>,
@@ -359,7 +359,7 @@ pub struct ReverseExecutor {
 impl ReverseExecutor {
     /// A reverse along `path` (first pose: the last safe pose) starting at `now` (the bump).
     /// The robot is assumed commanded to zero already.
-    pub fn new(cfg: &ValidatedConfig, path: Vec<Pose2D>, now: f64) -> Self {
+    pub fn new(cfg: &ValidSafetyConfig, path: Vec<Pose2D>, now: f64) -> Self {
         let target = path.first().copied().unwrap_or_default();
         let mut limiter = RateLimiter::new(
             cfg.max_linear_accel,
@@ -451,37 +451,13 @@ impl ReverseExecutor {
                     self.limiter.reset(Twist::ZERO, now);
                     return (Twist::ZERO, self.status);
                 }
-                ReversePhase::Drive { mut k } => {
-                    let last = self.waypoints.len() - 1;
-                    let d = |w: (f64, f64)| (w.0 - pose.x).hypot(w.1 - pose.y);
-                    while k < last && d(self.waypoints[k]) < LOOKAHEAD {
-                        k += 1;
+                ReversePhase::Drive { k } => match self.drive(k, pose) {
+                    Some(cmd) => break cmd,
+                    None => {
+                        self.phase = ReversePhase::EndDrive;
+                        continue;
                     }
-                    self.phase = ReversePhase::Drive { k };
-                    let back = normalize_angle(pose.theta + std::f64::consts::PI);
-                    let goal = self.waypoints[last];
-                    if k == last && d(goal) < NEAR_GOAL {
-                        // Close the along-track gap only, without steering.
-                        let (s, co) = back.sin_cos();
-                        let proj = (goal.0 - pose.x) * co + (goal.1 - pose.y) * s;
-                        if proj <= c.goal_tolerance {
-                            self.phase = ReversePhase::EndDrive;
-                            continue;
-                        }
-                        let v = braking_speed(proj, c.reverse_speed, c.max_linear_accel);
-                        break Twist::new(-v, 0.0);
-                    }
-                    let w = self.waypoints[k];
-                    let e = normalize_angle((w.1 - pose.y).atan2(w.0 - pose.x) - back);
-                    let rem = d(w) + self.remaining_from[k];
-                    let v = if e.abs() > TURN_FIRST {
-                        0.0
-                    } else {
-                        braking_speed(rem, c.reverse_speed, c.max_linear_accel) * e.cos()
-                    };
-                    let omega = (K_PURSUIT * e).clamp(-c.max_angular_speed, c.max_angular_speed);
-                    break Twist::new(-v, omega);
-                }
+                },
                 ReversePhase::EndDrive => {
                     if self.limiter.last() == Twist::ZERO {
                         self.phase = ReversePhase::Rotate;
@@ -501,21 +477,7 @@ impl ReverseExecutor {
                 ReversePhase::EndRotate => {
                     if self.limiter.last() == Twist::ZERO {
                         self.phase = ReversePhase::Done;
-                        let (position_error, heading_error) = self.errors(pose);
-                        self.status = if position_error <= c.reverse_position_tolerance
-                            && heading_error <= c.reverse_heading_tolerance
-                        {
-                            ReverseStatus::Finished {
-                                position_error,
-                                heading_error,
-                            }
-                        } else {
-                            ReverseStatus::Failed {
-                                reason: ReverseFailure::OutOfTolerance,
-                                position_error,
-                                heading_error,
-                            }
-                        };
+                        self.status = self.final_status(pose);
                         return (Twist::ZERO, self.status);
                     }
                     break Twist::ZERO;
@@ -524,6 +486,61 @@ impl ReverseExecutor {
             }
         };
         (self.limiter.limit(desired, now), self.status)
+    }
+
+    /// The drive back along the recorded path from waypoint `k`: pure pursuit of the
+    /// waypoints, then the along-track gap to the last one closed without steering. None
+    /// once the gap is within `goal_tolerance` (the drive is over).
+    fn drive(&mut self, mut k: usize, pose: Pose2D) -> Option<Twist> {
+        let c = &self.cfg.clone();
+        let last = self.waypoints.len() - 1;
+        let d = |w: (f64, f64)| (w.0 - pose.x).hypot(w.1 - pose.y);
+        while k < last && d(self.waypoints[k]) < LOOKAHEAD {
+            k += 1;
+        }
+        self.phase = ReversePhase::Drive { k };
+        let back = normalize_angle(pose.theta + std::f64::consts::PI);
+        let goal = self.waypoints[last];
+        if k == last && d(goal) < NEAR_GOAL {
+            // Close the along-track gap only, without steering.
+            let (s, co) = back.sin_cos();
+            let proj = (goal.0 - pose.x) * co + (goal.1 - pose.y) * s;
+            if proj <= c.goal_tolerance {
+                return None;
+            }
+            let v = braking_speed(proj, c.reverse_speed, c.max_linear_accel);
+            return Some(Twist::new(-v, 0.0));
+        }
+        let w = self.waypoints[k];
+        let e = normalize_angle((w.1 - pose.y).atan2(w.0 - pose.x) - back);
+        let rem = d(w) + self.remaining_from[k];
+        let v = if e.abs() > TURN_FIRST {
+            0.0
+        } else {
+            braking_speed(rem, c.reverse_speed, c.max_linear_accel) * e.cos()
+        };
+        let omega = (K_PURSUIT * e).clamp(-c.max_angular_speed, c.max_angular_speed);
+        Some(Twist::new(-v, omega))
+    }
+
+    /// How the reverse ended at `pose`: finished within the tolerances, or failed.
+    fn final_status(&self, pose: Pose2D) -> ReverseStatus {
+        let c = &self.cfg;
+        let (position_error, heading_error) = self.errors(pose);
+        if position_error <= c.reverse_position_tolerance
+            && heading_error <= c.reverse_heading_tolerance
+        {
+            ReverseStatus::Finished {
+                position_error,
+                heading_error,
+            }
+        } else {
+            ReverseStatus::Failed {
+                reason: ReverseFailure::OutOfTolerance,
+                position_error,
+                heading_error,
+            }
+        }
     }
 
     fn fail(&mut self, reason: ReverseFailure, pose: Pose2D, now: f64) {
@@ -576,7 +593,7 @@ mod tests {
 
     /// Perfect unicycle: integrates commands exactly; returns the final odometry.
     fn run_move(action: Action, dt: f64) -> (Odometry, MoveStatus, f64) {
-        let cfg = ValidatedConfig::default();
+        let cfg = ValidSafetyConfig::default();
         let mut ex = MoveExecutor::new(&cfg, action, Pose2D::default());
         let mut odom = Odometry::default();
         let mut t = 0.0;
@@ -619,7 +636,7 @@ mod tests {
 
     #[test]
     fn reverse_of_an_empty_path_finishes_in_place() {
-        let cfg = ValidatedConfig::default();
+        let cfg = ValidSafetyConfig::default();
         let start = Pose2D::new(1.0, 2.0, 0.5);
         let mut r = ReverseExecutor::new(&cfg, vec![start], 0.0);
         let odom = Odometry {
@@ -635,7 +652,7 @@ mod tests {
 
     #[test]
     fn reverse_times_out() {
-        let cfg = ValidatedConfig::default();
+        let cfg = ValidSafetyConfig::default();
         let path = vec![Pose2D::default(), Pose2D::new(0.5, 0.0, 0.0)];
         let mut r = ReverseExecutor::new(&cfg, path, 0.0);
         // Odometry frozen: the robot never gets anywhere.
