@@ -128,51 +128,84 @@ pub(crate) fn gemm_block(
         }
         return;
     }
-    let cp = cs.as_mut_ptr();
     // SAFETY (all branches): the views were bounds-checked above (first and last element
     // inside their slices, non-negative strides); `c` is exclusively borrowed, so it
     // aliases neither `a` nor `b`, and the written block lies inside it.
     unsafe {
-        let ap = a.data.as_ptr().add(a.offset);
-        let bp = b.data.as_ptr().add(b.offset);
+        let g = skinny::Gemm {
+            m,
+            k,
+            n,
+            alpha,
+            beta,
+            a: a.data.as_ptr().add(a.offset),
+            rsa: a.rs,
+            csa: a.cs,
+            b: b.data.as_ptr().add(b.offset),
+            rsb: b.rs,
+            csb: b.cs,
+            c: cs.as_mut_ptr(),
+            ldc: csc,
+        };
         // The network's products are skinny (n = batch size <= 8 columns, or inner
         // dimension 2B <= 16): matrixmultiply would repack the big weight matrix on
         // every call, which costs more than the arithmetic. These three kernels read it
         // once, in place.
         if n <= 8 && a.rs == 1 && k >= 16 {
-            skinny::dispatch_cols(m, k, n, alpha, ap, a.cs, bp, b.rs, b.cs, beta, cp, csc);
+            skinny::dispatch_cols(&g);
             return;
         }
         if n <= 8 && a.cs == 1 && b.rs == 1 && m >= 16 {
-            skinny::dispatch_dots(m, k, n, alpha, ap, a.rs, bp, b.cs, beta, cp, csc);
+            skinny::dispatch_dots(&g);
             return;
         }
         if k <= 16 && a.rs == 1 && m >= 16 {
-            skinny::rank_update(m, k, n, alpha, ap, a.cs, bp, b.rs, b.cs, beta, cp, csc);
+            skinny::rank_update(&g);
             return;
         }
         matrixmultiply::sgemm(
-            m, k, n, alpha, ap, a.rs, a.cs, bp, b.rs, b.cs, beta, cp, 1, csc,
+            m, k, n, alpha, g.a, a.rs, a.cs, g.b, b.rs, b.cs, beta, g.c, 1, csc,
         );
     }
 }
 
 /// Kernels for skinny products: AVX2 + FMA intrinsics, chosen at run time, and a plain
-/// fallback for other CPUs. BLAS-style signatures (sizes, pointers, strides).
-#[allow(clippy::too_many_arguments)]
+/// fallback for other CPUs. They read their operands through a [`skinny::Gemm`]
+/// descriptor (BLAS-style sizes, pointers and strides).
 mod skinny {
+    /// One product `C = alpha A B + beta C` on raw operands: A is m x k with element
+    /// (i, p) at `a + i rsa + p csa`, B is k x n with (p, j) at `b + p rsb + j csb`, C is
+    /// column-major with column stride `ldc`. Each kernel documents the strides it needs
+    /// to be unit.
+    #[derive(Clone, Copy)]
+    pub(super) struct Gemm {
+        pub m: usize,
+        pub k: usize,
+        pub n: usize,
+        pub alpha: f32,
+        pub beta: f32,
+        pub a: *const f32,
+        pub rsa: isize,
+        pub csa: isize,
+        pub b: *const f32,
+        pub rsb: isize,
+        pub csb: isize,
+        pub c: *mut f32,
+        pub ldc: isize,
+    }
+
     /// Column count dispatch to a const generic (1..=8).
     macro_rules! by_n {
-        ($n:expr, $($f:ident)::+, $($arg:expr),*) => {
+        ($n:expr, $($f:ident)::+, $g:expr) => {
             match $n {
-                1 => $($f)::+::<1>($($arg),*),
-                2 => $($f)::+::<2>($($arg),*),
-                3 => $($f)::+::<3>($($arg),*),
-                4 => $($f)::+::<4>($($arg),*),
-                5 => $($f)::+::<5>($($arg),*),
-                6 => $($f)::+::<6>($($arg),*),
-                7 => $($f)::+::<7>($($arg),*),
-                _ => $($f)::+::<8>($($arg),*),
+                1 => $($f)::+::<1>($g),
+                2 => $($f)::+::<2>($g),
+                3 => $($f)::+::<3>($g),
+                4 => $($f)::+::<4>($g),
+                5 => $($f)::+::<5>($g),
+                6 => $($f)::+::<6>($g),
+                7 => $($f)::+::<7>($g),
+                _ => $($f)::+::<8>($g),
             }
         };
     }
@@ -198,56 +231,32 @@ mod skinny {
         };
     }
 
-    /// C (m x N) = alpha A B + beta C with A's columns contiguous (A: m x k, column
-    /// stride lda): accumulates A[:, p] * B[p, j] over p, 64 rows at a time in registers.
+    /// C (m x N) = alpha A B + beta C with A's columns contiguous (`rsa` = 1):
+    /// accumulates A[:, p] * B[p, j] over p, 64 rows at a time in registers.
     #[inline(always)]
-    unsafe fn cols<const N: usize>(
-        m: usize,
-        k: usize,
-        alpha: f32,
-        a: *const f32,
-        lda: isize,
-        b: *const f32,
-        rsb: isize,
-        csb: isize,
-        beta: f32,
-        c: *mut f32,
-        ldc: isize,
-    ) {
+    unsafe fn cols<const N: usize>(g: &Gemm) {
         let mut r0 = 0usize;
-        while r0 + 64 <= m {
-            cols_block::<N, 64>(r0, k, alpha, a, lda, b, rsb, csb, beta, c, ldc);
+        while r0 + 64 <= g.m {
+            cols_block::<N, 64>(g, r0);
             r0 += 64;
         }
-        while r0 + 16 <= m {
-            cols_block::<N, 16>(r0, k, alpha, a, lda, b, rsb, csb, beta, c, ldc);
+        while r0 + 16 <= g.m {
+            cols_block::<N, 16>(g, r0);
             r0 += 16;
         }
-        while r0 < m {
-            cols_block::<N, 1>(r0, k, alpha, a, lda, b, rsb, csb, beta, c, ldc);
+        while r0 < g.m {
+            cols_block::<N, 1>(g, r0);
             r0 += 1;
         }
     }
 
     #[inline(always)]
-    unsafe fn cols_block<const N: usize, const R: usize>(
-        r0: usize,
-        k: usize,
-        alpha: f32,
-        a: *const f32,
-        lda: isize,
-        b: *const f32,
-        rsb: isize,
-        csb: isize,
-        beta: f32,
-        c: *mut f32,
-        ldc: isize,
-    ) {
+    unsafe fn cols_block<const N: usize, const R: usize>(g: &Gemm, r0: usize) {
         let mut acc = [[0f32; R]; N];
-        for p in 0..k {
-            let col = (a.offset(p as isize * lda).add(r0) as *const [f32; R]).read_unaligned();
+        for p in 0..g.k {
+            let col = (g.a.offset(p as isize * g.csa).add(r0) as *const [f32; R]).read_unaligned();
             for (j, accj) in acc.iter_mut().enumerate() {
-                let bv = *b.offset(p as isize * rsb + j as isize * csb);
+                let bv = *g.b.offset(p as isize * g.rsb + j as isize * g.csb);
                 for r in 0..R {
                     accj[r] += col[r] * bv;
                 }
@@ -255,36 +264,31 @@ mod skinny {
         }
         for (j, accj) in acc.iter().enumerate() {
             for (r, &v) in accj.iter().enumerate() {
-                store(c.offset(j as isize * ldc).add(r0 + r), v, alpha, beta);
+                store(
+                    g.c.offset(j as isize * g.ldc).add(r0 + r),
+                    v,
+                    g.alpha,
+                    g.beta,
+                );
             }
         }
     }
 
-    /// C (m x N) = alpha A B + beta C with A's rows contiguous (row stride lda) and B's
-    /// columns contiguous: N dot products per row of A, sharing its loads.
+    /// C (m x N) = alpha A B + beta C with A's rows contiguous (`csa` = 1) and B's
+    /// columns contiguous (`rsb` = 1): N dot products per row of A, sharing its loads.
     #[inline(always)]
-    unsafe fn dots<const N: usize>(
-        m: usize,
-        k: usize,
-        alpha: f32,
-        a: *const f32,
-        lda: isize,
-        b: *const f32,
-        ldb: isize,
-        beta: f32,
-        c: *mut f32,
-        ldc: isize,
-    ) {
+    unsafe fn dots<const N: usize>(g: &Gemm) {
+        let (k, lda, ldb) = (g.k, g.rsa, g.csb);
         let kc = k / 16 * 16;
-        for i in 0..m {
-            let ar = a.offset(i as isize * lda);
+        for i in 0..g.m {
+            let ar = g.a.offset(i as isize * lda);
             let mut acc = [[0f32; 16]; N];
             let mut p = 0;
             while p < kc {
                 let av = (ar.add(p) as *const [f32; 16]).read_unaligned();
                 for (j, accj) in acc.iter_mut().enumerate() {
                     let bv =
-                        (b.offset(j as isize * ldb).add(p) as *const [f32; 16]).read_unaligned();
+                        (g.b.offset(j as isize * ldb).add(p) as *const [f32; 16]).read_unaligned();
                     for l in 0..16 {
                         accj[l] += av[l] * bv[l];
                     }
@@ -292,40 +296,29 @@ mod skinny {
                 p += 16;
             }
             for (j, accj) in acc.iter().enumerate() {
-                let bj = b.offset(j as isize * ldb);
+                let bj = g.b.offset(j as isize * ldb);
                 let mut s: f32 = accj.iter().sum();
                 for q in kc..k {
                     s += *ar.add(q) * *bj.add(q);
                 }
-                store(c.offset(j as isize * ldc).add(i), s, alpha, beta);
+                store(g.c.offset(j as isize * g.ldc).add(i), s, g.alpha, g.beta);
             }
         }
     }
 
     /// C (m x n) = alpha A B + beta C for a small inner dimension k <= 16, A's columns
-    /// contiguous: each column of C is read and written once.
+    /// contiguous (`rsa` = 1): each column of C is read and written once.
     #[inline(always)]
-    unsafe fn rank(
-        m: usize,
-        k: usize,
-        n: usize,
-        alpha: f32,
-        a: *const f32,
-        lda: isize,
-        b: *const f32,
-        rsb: isize,
-        csb: isize,
-        beta: f32,
-        c: *mut f32,
-        ldc: isize,
-    ) {
+    unsafe fn rank(g: &Gemm) {
+        let (m, k) = (g.m, g.k);
+        let (alpha, beta) = (g.alpha, g.beta);
         let mc = m / 16 * 16;
         let mut bcol = [0f32; 16];
-        for i in 0..n {
+        for i in 0..g.n {
             for (p, bv) in bcol.iter_mut().enumerate().take(k) {
-                *bv = alpha * *b.offset(p as isize * rsb + i as isize * csb);
+                *bv = alpha * *g.b.offset(p as isize * g.rsb + i as isize * g.csb);
             }
-            let ci = c.offset(i as isize * ldc);
+            let ci = g.c.offset(i as isize * g.ldc);
             let mut r = 0;
             while r < mc {
                 let cptr = ci.add(r) as *mut [f32; 16];
@@ -340,8 +333,8 @@ mod skinny {
                     }
                 }
                 for (p, &bv) in bcol.iter().enumerate().take(k) {
-                    let av =
-                        (a.offset(p as isize * lda).add(r) as *const [f32; 16]).read_unaligned();
+                    let av = (g.a.offset(p as isize * g.csa).add(r) as *const [f32; 16])
+                        .read_unaligned();
                     for l in 0..16 {
                         acc[l] += av[l] * bv;
                     }
@@ -352,7 +345,7 @@ mod skinny {
             for r in mc..m {
                 let mut s = if beta == 0.0 { 0.0 } else { beta * *ci.add(r) };
                 for (p, &bv) in bcol.iter().enumerate().take(k) {
-                    s += *a.offset(p as isize * lda).add(r) * bv;
+                    s += *g.a.offset(p as isize * g.csa).add(r) * bv;
                 }
                 *ci.add(r) = s;
             }
@@ -363,17 +356,72 @@ mod skinny {
     /// multiply-add; LLVM does not vectorise the generic ones reliably). AVX2 rather than
     /// AVX-512: it is what the paper's robot CPU (i7-4500U, Haswell) has, and its
     /// intrinsics are stable on the crate's MSRV.
+    ///
+    /// Register tiles (16 ymm registers): the column kernel holds 16 rows x N <= 5
+    /// columns of C, the rank update 16 rows x 4 columns, the dot kernel 2 rows of A
+    /// against N <= 5 columns of B. Each element of C is one chain of FMAs in the order
+    /// of the inner index, and the dot kernel's horizontal sums add the lanes in one fixed
+    /// tree, so the tiling does not change any result.
     #[cfg(target_arch = "x86_64")]
     mod simd {
+        use super::Gemm;
         use std::arch::x86_64::*;
 
+        /// Rows of C one pass of the column kernel keeps (in a stack buffer) while it
+        /// sweeps blocks of `KB` columns of A: each block (KB x 64 rows x 4 bytes = 16 KB)
+        /// is read from memory once and then from L1 by the other row tiles.
+        const PANEL: usize = 64;
+        const KB: usize = 64;
+
         /// Lane mask selecting the first `n < 8` lanes, for maskload / maskstore.
+        #[inline]
         #[target_feature(enable = "avx2")]
         unsafe fn lane_mask(n: usize) -> __m256i {
             let idx = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
             _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32), idx)
         }
 
+        /// Loads 8 floats, or the first `rows < 8` of them when `masked`.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn load(p: *const f32, masked: bool, mask: __m256i) -> __m256 {
+            if masked {
+                _mm256_maskload_ps(p, mask)
+            } else {
+                _mm256_loadu_ps(p)
+            }
+        }
+
+        /// `c <- alpha x + beta c` on 8 lanes (the first few when `masked`), as one
+        /// multiply and one FMA; for beta = 1 the FMA is an addition (the same rounding,
+        /// and it runs beside the FMAs instead of on their pipes).
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn store(
+            c: *mut f32,
+            x: __m256,
+            alpha: f32,
+            beta: f32,
+            masked: bool,
+            mask: __m256i,
+        ) {
+            let ax = _mm256_mul_ps(x, _mm256_set1_ps(alpha));
+            let out = if beta == 0.0 {
+                ax
+            } else if beta == 1.0 {
+                _mm256_add_ps(load(c, masked, mask), ax)
+            } else {
+                _mm256_fmadd_ps(load(c, masked, mask), _mm256_set1_ps(beta), ax)
+            };
+            if masked {
+                _mm256_maskstore_ps(c, mask, out);
+            } else {
+                _mm256_storeu_ps(c, out);
+            }
+        }
+
+        /// The sum of the 8 lanes: `((v0 + v4) + (v2 + v6)) + ((v1 + v5) + (v3 + v7))`.
+        #[inline]
         #[target_feature(enable = "avx2,fma")]
         unsafe fn hsum(v: __m256) -> f32 {
             let s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
@@ -382,293 +430,389 @@ mod skinny {
             _mm_cvtss_f32(s)
         }
 
-        /// `8 V` rows of C (first `rows` of them when masked), all N columns,
-        /// accumulated over the k columns of A.
+        /// [`hsum`] of 8 vectors at once (the same additions, so the same sums), in the
+        /// lane order `[0, 2, 4, 6, 1, 3, 5, 7]`.
+        #[inline]
         #[target_feature(enable = "avx2,fma")]
-        unsafe fn cols_block<const N: usize, const V: usize>(
+        unsafe fn hsum8(a: &[__m256; 8]) -> __m256 {
+            // Per vector, lanes i + (i + 4): two vectors' halves per register.
+            // ([x.hi | y.lo] + [x.lo | y.hi]: one lane-crossing shuffle, one blend.)
+            let half = |x: __m256, y: __m256| {
+                _mm256_add_ps(
+                    _mm256_permute2f128_ps(x, y, 0x21),
+                    _mm256_blend_ps(x, y, 0xf0),
+                )
+            };
+            let (p01, p23) = (half(a[0], a[1]), half(a[2], a[3]));
+            let (p45, p67) = (half(a[4], a[5]), half(a[6], a[7]));
+            // Then lanes (0 + 2) and (1 + 3) of each.
+            let pair = |x: __m256, y: __m256| {
+                _mm256_add_ps(
+                    _mm256_shuffle_ps(x, y, 0b01_00_01_00),
+                    _mm256_shuffle_ps(x, y, 0b11_10_11_10),
+                )
+            };
+            let (q0, q1) = (pair(p01, p23), pair(p45, p67));
+            _mm256_add_ps(
+                _mm256_shuffle_ps(q0, q1, 0b10_00_10_00),
+                _mm256_shuffle_ps(q0, q1, 0b11_01_11_01),
+            )
+        }
+
+        /// Rows `r0 .. r0 + min(rows, 8 V)` of C (its vectors `v0..v0 + V` of `acc`), all N
+        /// columns, accumulated over columns `p0..p1` of A onto the sums in `acc`.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn cols_tile<const N: usize, const V: usize>(
+            g: &Gemm,
             r0: usize,
             rows: usize,
-            k: usize,
-            alpha: f32,
-            a: *const f32,
-            lda: isize,
-            b: *const f32,
-            rsb: isize,
-            csb: isize,
-            beta: f32,
-            c: *mut f32,
-            ldc: isize,
+            (p0, p1): (usize, usize),
+            acc: &mut [[__m256; PANEL / 8]; N],
+            v0: usize,
         ) {
             let masked = rows < 8 * V;
             let mask = lane_mask(rows.min(7));
-            let mut acc = [[_mm256_setzero_ps(); V]; N];
-            for p in 0..k {
-                let ap = a.wrapping_offset(p as isize * lda).wrapping_add(r0);
+            let mut t = [[_mm256_setzero_ps(); V]; N];
+            for (tj, accj) in t.iter_mut().zip(acc.iter()) {
+                tj.copy_from_slice(&accj[v0..v0 + V]);
+            }
+            for p in p0..p1 {
+                let ap = g.a.wrapping_offset(p as isize * g.csa).wrapping_add(r0);
                 let mut col = [_mm256_setzero_ps(); V];
                 for (v, cv) in col.iter_mut().enumerate() {
-                    *cv = if masked {
-                        _mm256_maskload_ps(ap, mask)
-                    } else {
-                        _mm256_loadu_ps(ap.wrapping_add(8 * v))
-                    };
+                    *cv = load(ap.wrapping_add(8 * v), masked, mask);
                 }
-                let bp = b.wrapping_offset(p as isize * rsb);
+                let bp = g.b.wrapping_offset(p as isize * g.rsb);
+                for (j, tj) in t.iter_mut().enumerate() {
+                    let bv = _mm256_set1_ps(*bp.wrapping_offset(j as isize * g.csb));
+                    for v in 0..V {
+                        tj[v] = _mm256_fmadd_ps(col[v], bv, tj[v]);
+                    }
+                }
+            }
+            for (tj, accj) in t.iter().zip(acc.iter_mut()) {
+                accj[v0..v0 + V].copy_from_slice(tj);
+            }
+        }
+
+        /// The column kernel: C (m x N) = alpha A B + beta C, `rsa` = 1. Panels of 64
+        /// rows; in each, blocks of KB columns of A swept by tiles of 16 rows (8 when
+        /// N > 5, so the tile stays in registers), the sums kept in a stack buffer
+        /// between blocks.
+        #[target_feature(enable = "avx2,fma")]
+        pub(super) unsafe fn cols<const N: usize>(g: &Gemm) {
+            const { assert!(N >= 1 && N <= 8) };
+            let wide = N <= 5;
+            let mut r0 = 0usize;
+            while r0 < g.m {
+                let rows = PANEL.min(g.m - r0);
+                let mut acc = [[_mm256_setzero_ps(); PANEL / 8]; N];
+                let mut p0 = 0;
+                while p0 < g.k {
+                    let p1 = (p0 + KB).min(g.k);
+                    let mut v = 0;
+                    if wide {
+                        while 8 * (v + 2) <= rows {
+                            cols_tile::<N, 2>(g, r0 + 8 * v, 16, (p0, p1), &mut acc, v);
+                            v += 2;
+                        }
+                    }
+                    while 8 * v < rows {
+                        let n = (rows - 8 * v).min(8);
+                        cols_tile::<N, 1>(g, r0 + 8 * v, n, (p0, p1), &mut acc, v);
+                        v += 1;
+                    }
+                    p0 = p1;
+                }
+                for (j, accj) in acc.iter().enumerate() {
+                    let cj = g.c.wrapping_offset(j as isize * g.ldc).wrapping_add(r0);
+                    for (v, &x) in accj.iter().enumerate().take(rows.div_ceil(8)) {
+                        let n = (rows - 8 * v).min(8);
+                        let masked = n < 8;
+                        let mask = lane_mask(n.min(7));
+                        store(cj.wrapping_add(8 * v), x, g.alpha, g.beta, masked, mask);
+                    }
+                }
+                r0 += rows;
+            }
+        }
+
+        /// Row `i` of C, N columns: N dot products of length k sharing the loads of A's
+        /// row (the rows after the last block of 8).
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn dots_row<const N: usize>(g: &Gemm, i: usize) {
+            let (k, ldb) = (g.k, g.csb);
+            let kc = k / 8 * 8;
+            let mask = lane_mask(k - kc);
+            let ar = g.a.wrapping_offset(i as isize * g.rsa);
+            let bc = |j: usize| g.b.wrapping_offset(j as isize * ldb);
+            let mut acc = [_mm256_setzero_ps(); N];
+            let mut p = 0;
+            while p < kc {
+                let av = _mm256_loadu_ps(ar.wrapping_add(p));
+                for (j, x) in acc.iter_mut().enumerate() {
+                    *x = _mm256_fmadd_ps(av, _mm256_loadu_ps(bc(j).wrapping_add(p)), *x);
+                }
+                p += 8;
+            }
+            if kc < k {
+                let av = _mm256_maskload_ps(ar.wrapping_add(kc), mask);
+                for (j, x) in acc.iter_mut().enumerate() {
+                    let bv = _mm256_maskload_ps(bc(j).wrapping_add(kc), mask);
+                    *x = _mm256_fmadd_ps(av, bv, *x);
+                }
+            }
+            for (j, &x) in acc.iter().enumerate() {
+                let cp = g.c.wrapping_offset(j as isize * g.ldc).wrapping_add(i);
+                super::store(cp, hsum(x), g.alpha, g.beta);
+            }
+        }
+
+        /// Rows `i .. i + R`, columns `j .. j + NC` of C with R NC = 8: the 8 dot products
+        /// of length k, then one [`hsum8`] whose lanes are, in order, column `j`'s R rows,
+        /// then column `j + 1`'s (when NC = 2), written with `alpha`, `beta` as
+        /// [`super::store`] does (no fused multiply-add, so the same roundings).
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn dots_block<const R: usize, const NC: usize>(g: &Gemm, i: usize, j: usize) {
+            const { assert!(R * NC == 8) };
+            let (k, lda, ldb) = (g.k, g.rsa, g.csb);
+            let kc = k / 8 * 8;
+            let mask = lane_mask(k - kc);
+            let mut acc = [[_mm256_setzero_ps(); NC]; R];
+            let ar = |r: usize| g.a.wrapping_offset((i + r) as isize * lda);
+            let bc = |c: usize| g.b.wrapping_offset((j + c) as isize * ldb);
+            let mut p = 0;
+            while p < kc {
+                let mut bv = [_mm256_setzero_ps(); NC];
+                for (c, x) in bv.iter_mut().enumerate() {
+                    *x = _mm256_loadu_ps(bc(c).wrapping_add(p));
+                }
+                for (r, accr) in acc.iter_mut().enumerate() {
+                    let av = _mm256_loadu_ps(ar(r).wrapping_add(p));
+                    for c in 0..NC {
+                        accr[c] = _mm256_fmadd_ps(av, bv[c], accr[c]);
+                    }
+                }
+                p += 8;
+            }
+            if kc < k {
+                let mut bv = [_mm256_setzero_ps(); NC];
+                for (c, x) in bv.iter_mut().enumerate() {
+                    *x = _mm256_maskload_ps(bc(c).wrapping_add(kc), mask);
+                }
+                for (r, accr) in acc.iter_mut().enumerate() {
+                    let av = _mm256_maskload_ps(ar(r).wrapping_add(kc), mask);
+                    for c in 0..NC {
+                        accr[c] = _mm256_fmadd_ps(av, bv[c], accr[c]);
+                    }
+                }
+            }
+            // Lane l of hsum8's result is flat[[0, 2, 4, 6, 1, 3, 5, 7][l]]; lane l should
+            // be row l % R of column l / R.
+            const ORDER: [usize; 8] = [0, 2, 4, 6, 1, 3, 5, 7];
+            let mut flat = [_mm256_setzero_ps(); 8];
+            for (l, &q) in ORDER.iter().enumerate() {
+                flat[q] = acc[l % R][l / R];
+            }
+            let s = _mm256_mul_ps(hsum8(&flat), _mm256_set1_ps(g.alpha));
+            let cp = |c: usize| {
+                g.c.wrapping_offset((j + c) as isize * g.ldc)
+                    .wrapping_add(i)
+            };
+            if R == 8 {
+                let out = if g.beta == 0.0 {
+                    s
+                } else {
+                    _mm256_add_ps(
+                        s,
+                        _mm256_mul_ps(_mm256_loadu_ps(cp(0)), _mm256_set1_ps(g.beta)),
+                    )
+                };
+                _mm256_storeu_ps(cp(0), out);
+            } else {
+                for (c, x) in [_mm256_castps256_ps128(s), _mm256_extractf128_ps(s, 1)]
+                    .into_iter()
+                    .enumerate()
+                {
+                    let out = if g.beta == 0.0 {
+                        x
+                    } else {
+                        _mm_add_ps(x, _mm_mul_ps(_mm_loadu_ps(cp(c)), _mm_set1_ps(g.beta)))
+                    };
+                    _mm_storeu_ps(cp(c), out);
+                }
+            }
+        }
+
+        /// The dot kernel: C (m x N) = alpha A B + beta C, `csa` = 1, `rsb` = 1. Blocks of
+        /// 8 rows: 4 rows x 2 columns per pair of columns, 8 rows x 1 for an odd last one;
+        /// the last `m % 8` rows one at a time.
+        #[target_feature(enable = "avx2,fma")]
+        pub(super) unsafe fn dots<const N: usize>(g: &Gemm) {
+            let mut i = 0;
+            while i + 8 <= g.m {
+                let mut j = 0;
+                while j + 2 <= N {
+                    dots_block::<4, 2>(g, i, j);
+                    dots_block::<4, 2>(g, i + 4, j);
+                    j += 2;
+                }
+                if j < N {
+                    dots_block::<8, 1>(g, i, j);
+                }
+                i += 8;
+            }
+            while i < g.m {
+                dots_row::<N>(g, i);
+                i += 1;
+            }
+        }
+
+        /// Rows `r0 .. r0 + min(rows, 8 V)`, columns `j0 .. j0 + NC` of the rank update.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn rank_tile<const NC: usize, const V: usize>(
+            g: &Gemm,
+            r0: usize,
+            rows: usize,
+            j0: usize,
+        ) {
+            let masked = rows < 8 * V;
+            let mask = lane_mask(rows.min(7));
+            let mut acc = [[_mm256_setzero_ps(); V]; NC];
+            for p in 0..g.k {
+                let ap = g.a.wrapping_offset(p as isize * g.csa).wrapping_add(r0);
+                let mut col = [_mm256_setzero_ps(); V];
+                for (v, cv) in col.iter_mut().enumerate() {
+                    *cv = load(ap.wrapping_add(8 * v), masked, mask);
+                }
+                let bp =
+                    g.b.wrapping_offset(p as isize * g.rsb + j0 as isize * g.csb);
                 for (j, accj) in acc.iter_mut().enumerate() {
-                    let bv = _mm256_set1_ps(*bp.wrapping_offset(j as isize * csb));
+                    let bv = _mm256_set1_ps(*bp.wrapping_offset(j as isize * g.csb));
                     for v in 0..V {
                         accj[v] = _mm256_fmadd_ps(col[v], bv, accj[v]);
                     }
                 }
             }
-            let (al, be) = (_mm256_set1_ps(alpha), _mm256_set1_ps(beta));
             for (j, accj) in acc.iter().enumerate() {
+                let cj =
+                    g.c.wrapping_offset((j0 + j) as isize * g.ldc)
+                        .wrapping_add(r0);
                 for (v, &x) in accj.iter().enumerate() {
-                    let cp = c.wrapping_offset(j as isize * ldc).wrapping_add(r0 + 8 * v);
-                    let ax = _mm256_mul_ps(x, al);
-                    if masked {
-                        let out = if beta == 0.0 {
-                            ax
-                        } else {
-                            _mm256_fmadd_ps(_mm256_maskload_ps(cp, mask), be, ax)
-                        };
-                        _mm256_maskstore_ps(cp, mask, out);
-                    } else {
-                        let out = if beta == 0.0 {
-                            ax
-                        } else {
-                            _mm256_fmadd_ps(_mm256_loadu_ps(cp), be, ax)
-                        };
-                        _mm256_storeu_ps(cp, out);
-                    }
+                    store(cj.wrapping_add(8 * v), x, g.alpha, g.beta, masked, mask);
                 }
             }
         }
 
+        /// Columns `j0 .. j0 + NC` of the rank update, every row.
+        #[inline]
         #[target_feature(enable = "avx2,fma")]
-        pub(super) unsafe fn cols<const N: usize>(
-            m: usize,
-            k: usize,
-            alpha: f32,
-            a: *const f32,
-            lda: isize,
-            b: *const f32,
-            rsb: isize,
-            csb: isize,
-            beta: f32,
-            c: *mut f32,
-            ldc: isize,
-        ) {
-            let mut r0 = 0usize;
-            while r0 + 16 <= m {
-                cols_block::<N, 2>(r0, 16, k, alpha, a, lda, b, rsb, csb, beta, c, ldc);
+        unsafe fn rank_cols<const NC: usize>(g: &Gemm, j0: usize) {
+            let mut r0 = 0;
+            while r0 + 16 <= g.m {
+                rank_tile::<NC, 2>(g, r0, 16, j0);
                 r0 += 16;
             }
-            while r0 + 8 <= m {
-                cols_block::<N, 1>(r0, 8, k, alpha, a, lda, b, rsb, csb, beta, c, ldc);
-                r0 += 8;
-            }
-            if r0 < m {
-                cols_block::<N, 1>(r0, m - r0, k, alpha, a, lda, b, rsb, csb, beta, c, ldc);
+            while r0 < g.m {
+                let n = (g.m - r0).min(8);
+                rank_tile::<NC, 1>(g, r0, n, j0);
+                r0 += n;
             }
         }
 
+        /// The rank update: C (m x n) = alpha A B + beta C for k <= 16, `rsa` = 1. C is
+        /// swept once, 4 columns at a time (C is the large operand; A stays in L1).
         #[target_feature(enable = "avx2,fma")]
-        pub(super) unsafe fn dots<const N: usize>(
-            m: usize,
-            k: usize,
-            alpha: f32,
-            a: *const f32,
-            lda: isize,
-            b: *const f32,
-            ldb: isize,
-            beta: f32,
-            c: *mut f32,
-            ldc: isize,
-        ) {
-            let kc = k / 8 * 8;
-            let mask = lane_mask(k - kc);
-            for i in 0..m {
-                let ar = a.wrapping_offset(i as isize * lda);
-                let mut acc = [_mm256_setzero_ps(); N];
-                let mut p = 0;
-                while p < kc {
-                    let av = _mm256_loadu_ps(ar.wrapping_add(p));
-                    for (j, accj) in acc.iter_mut().enumerate() {
-                        let bv =
-                            _mm256_loadu_ps(b.wrapping_offset(j as isize * ldb).wrapping_add(p));
-                        *accj = _mm256_fmadd_ps(av, bv, *accj);
-                    }
-                    p += 8;
-                }
-                if kc < k {
-                    let av = _mm256_maskload_ps(ar.wrapping_add(kc), mask);
-                    for (j, accj) in acc.iter_mut().enumerate() {
-                        let bv = _mm256_maskload_ps(
-                            b.wrapping_offset(j as isize * ldb).wrapping_add(kc),
-                            mask,
-                        );
-                        *accj = _mm256_fmadd_ps(av, bv, *accj);
-                    }
-                }
-                for (j, &x) in acc.iter().enumerate() {
-                    super::store(
-                        c.wrapping_offset(j as isize * ldc).wrapping_add(i),
-                        hsum(x),
-                        alpha,
-                        beta,
-                    );
-                }
+        pub(super) unsafe fn rank(g: &Gemm) {
+            let mut j = 0;
+            while j + 5 <= g.n {
+                rank_cols::<5>(g, j);
+                j += 5;
             }
-        }
-
-        /// Column i of C is [`cols`] with one column: C[:, i] = A (alpha B[:, i]) +
-        /// beta C[:, i], 16 rows held in registers across the k products; C is swept
-        /// once, column by column (holding A's block in registers instead and sweeping C
-        /// once per 8 rows was measured slower: C is the large operand).
-        #[target_feature(enable = "avx2,fma")]
-        pub(super) unsafe fn rank(
-            m: usize,
-            k: usize,
-            n: usize,
-            alpha: f32,
-            a: *const f32,
-            lda: isize,
-            b: *const f32,
-            rsb: isize,
-            csb: isize,
-            beta: f32,
-            c: *mut f32,
-            ldc: isize,
-        ) {
-            for i in 0..n {
-                cols::<1>(
-                    m,
-                    k,
-                    alpha,
-                    a,
-                    lda,
-                    b.wrapping_offset(i as isize * csb),
-                    rsb,
-                    0,
-                    beta,
-                    c.wrapping_offset(i as isize * ldc),
-                    ldc,
-                );
+            match g.n - j {
+                4 => rank_cols::<4>(g, j),
+                3 => rank_cols::<3>(g, j),
+                2 => rank_cols::<2>(g, j),
+                1 => rank_cols::<1>(g, j),
+                _ => {}
             }
         }
     }
 
-    unsafe fn cols_base<const N: usize>(
-        m: usize,
-        k: usize,
-        alpha: f32,
-        a: *const f32,
-        lda: isize,
-        b: *const f32,
-        rsb: isize,
-        csb: isize,
-        beta: f32,
-        c: *mut f32,
-        ldc: isize,
-    ) {
-        cols::<N>(m, k, alpha, a, lda, b, rsb, csb, beta, c, ldc)
+    /// The three kernels, for the tests.
+    #[cfg(test)]
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub(super) enum Kernel {
+        Cols,
+        Dots,
+        Rank,
     }
 
-    unsafe fn dots_base<const N: usize>(
-        m: usize,
-        k: usize,
-        alpha: f32,
-        a: *const f32,
-        lda: isize,
-        b: *const f32,
-        ldb: isize,
-        beta: f32,
-        c: *mut f32,
-        ldc: isize,
-    ) {
-        dots::<N>(m, k, alpha, a, lda, b, ldb, beta, c, ldc)
+    /// Runs one kernel on its AVX2 path (`simd`, where the CPU has it; false when it does
+    /// not) or its portable one, whatever the sizes (the dispatch thresholds of
+    /// [`super::gemm_block`] do not apply). The strides must be those the kernel needs.
+    #[cfg(test)]
+    pub(super) unsafe fn run(kernel: Kernel, simd: bool, g: &Gemm) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if simd {
+            if !has_simd() {
+                return false;
+            }
+            match kernel {
+                Kernel::Cols => by_n!(g.n, simd::cols, g),
+                Kernel::Dots => by_n!(g.n, simd::dots, g),
+                Kernel::Rank => simd::rank(g),
+            }
+            return true;
+        }
+        if simd {
+            return false;
+        }
+        match kernel {
+            Kernel::Cols => by_n!(g.n, cols_base, g),
+            Kernel::Dots => by_n!(g.n, dots_base, g),
+            Kernel::Rank => rank(g),
+        }
+        true
+    }
+
+    unsafe fn cols_base<const N: usize>(g: &Gemm) {
+        cols::<N>(g)
+    }
+
+    unsafe fn dots_base<const N: usize>(g: &Gemm) {
+        dots::<N>(g)
     }
 
     /// See [`cols`]; `n <= 8`.
-    #[allow(clippy::too_many_arguments)]
-    pub(super) unsafe fn dispatch_cols(
-        m: usize,
-        k: usize,
-        n: usize,
-        alpha: f32,
-        a: *const f32,
-        lda: isize,
-        b: *const f32,
-        rsb: isize,
-        csb: isize,
-        beta: f32,
-        c: *mut f32,
-        ldc: isize,
-    ) {
+    pub(super) unsafe fn dispatch_cols(g: &Gemm) {
         #[cfg(target_arch = "x86_64")]
         if has_simd() {
-            return by_n!(
-                n,
-                simd::cols,
-                m,
-                k,
-                alpha,
-                a,
-                lda,
-                b,
-                rsb,
-                csb,
-                beta,
-                c,
-                ldc
-            );
+            return by_n!(g.n, simd::cols, g);
         }
-        by_n!(n, cols_base, m, k, alpha, a, lda, b, rsb, csb, beta, c, ldc)
+        by_n!(g.n, cols_base, g)
     }
 
     /// See [`dots`]; `n <= 8`.
-    #[allow(clippy::too_many_arguments)]
-    pub(super) unsafe fn dispatch_dots(
-        m: usize,
-        k: usize,
-        n: usize,
-        alpha: f32,
-        a: *const f32,
-        lda: isize,
-        b: *const f32,
-        ldb: isize,
-        beta: f32,
-        c: *mut f32,
-        ldc: isize,
-    ) {
+    pub(super) unsafe fn dispatch_dots(g: &Gemm) {
         #[cfg(target_arch = "x86_64")]
         if has_simd() {
-            return by_n!(n, simd::dots, m, k, alpha, a, lda, b, ldb, beta, c, ldc);
+            return by_n!(g.n, simd::dots, g);
         }
-        by_n!(n, dots_base, m, k, alpha, a, lda, b, ldb, beta, c, ldc)
+        by_n!(g.n, dots_base, g)
     }
 
     /// See [`rank`]; `k <= 16`.
-    #[allow(clippy::too_many_arguments)]
-    pub(super) unsafe fn rank_update(
-        m: usize,
-        k: usize,
-        n: usize,
-        alpha: f32,
-        a: *const f32,
-        lda: isize,
-        b: *const f32,
-        rsb: isize,
-        csb: isize,
-        beta: f32,
-        c: *mut f32,
-        ldc: isize,
-    ) {
+    pub(super) unsafe fn rank_update(g: &Gemm) {
         #[cfg(target_arch = "x86_64")]
         if has_simd() {
-            return simd::rank(m, k, n, alpha, a, lda, b, rsb, csb, beta, c, ldc);
+            return simd::rank(g);
         }
-        rank(m, k, n, alpha, a, lda, b, rsb, csb, beta, c, ldc)
+        rank(g)
     }
 }
 
@@ -689,8 +833,11 @@ const LN2_LO: f32 = -2.121_944_4e-4;
 #[allow(clippy::excessive_precision)]
 pub(crate) fn exp_neg(x: f32) -> f32 {
     let x = x.clamp(-87.0, 0.0);
-    // Round x / ln 2 to nearest with the 1.5 * 2^23 trick (vectorises, unlike round()).
-    let n = (x * LOG2E + 12_582_912.0) - 12_582_912.0;
+    // Round x / ln 2 to nearest with the 1.5 * 2^23 trick (vectorises, unlike round()):
+    // `t`'s low mantissa bits then hold n as an integer, which gives 2^n without a
+    // float-to-int conversion (`as i32` saturates, and LLVM scalarises that).
+    let t = x * LOG2E + 12_582_912.0;
+    let n = t - 12_582_912.0;
     let r = x - n * LN2_HI - n * LN2_LO;
     let mut p = 1.987_569_1e-4_f32;
     p = p * r + 1.398_199_9e-3;
@@ -699,7 +846,8 @@ pub(crate) fn exp_neg(x: f32) -> f32 {
     p = p * r + 1.666_666_5e-1;
     p = p * r + 5.000_000_1e-1;
     let y = p * r * r + r + 1.0;
-    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    let ni = (t.to_bits() as i32).wrapping_sub(0x4b40_0000);
+    let scale = f32::from_bits(((ni + 127) as u32) << 23);
     y * scale
 }
 
@@ -813,6 +961,34 @@ mod tests {
         }
     }
 
+    /// The bit trick for 2^n gives the same `exp` as a float-to-int conversion, bit for
+    /// bit, over the whole clamped range.
+    #[test]
+    #[allow(clippy::excessive_precision)]
+    fn exp_scale_from_bits_matches_conversion() {
+        let reference = |x: f32| {
+            let x = x.clamp(-87.0, 0.0);
+            let n = (x * LOG2E + 12_582_912.0) - 12_582_912.0;
+            let r = x - n * LN2_HI - n * LN2_LO;
+            let mut p = 1.987_569_1e-4_f32;
+            p = p * r + 1.398_199_9e-3;
+            p = p * r + 8.333_452e-3;
+            p = p * r + 4.166_579_6e-2;
+            p = p * r + 1.666_666_5e-1;
+            p = p * r + 5.000_000_1e-1;
+            let y = p * r * r + r + 1.0;
+            y * f32::from_bits(((n as i32 + 127) as u32) << 23)
+        };
+        let mut x = 0.0f32;
+        while x > -90.0 {
+            assert_eq!(exp_neg(x).to_bits(), reference(x).to_bits(), "exp({x})");
+            x = f32::from_bits(x.to_bits() + 997).min(-1e-30);
+        }
+        for x in [0.0, -0.0, 1.0, 100.0, -87.0, -87.5, -1000.0, f32::MIN] {
+            assert_eq!(exp_neg(x).to_bits(), reference(x).to_bits(), "exp({x})");
+        }
+    }
+
     /// Every kernel path (skinny columns, dot rows, rank update, matrixmultiply) against
     /// nalgebra's product, with row remainders and beta in {0, 1, 0.5}.
     #[test]
@@ -884,5 +1060,298 @@ mod tests {
             assert_eq!(d[(2, j)], 1.0 + want[(1, j)]);
             assert_eq!(d[(3, j)], 1.0);
         }
+    }
+}
+
+#[cfg(test)]
+mod timing {
+    use super::*;
+    use std::time::Instant;
+
+    fn med(mut v: Vec<f64>) -> f64 {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    }
+
+    fn time(reps: usize, mut f: impl FnMut()) -> f64 {
+        let mut v = Vec::new();
+        for _ in 0..reps {
+            let t = Instant::now();
+            f();
+            v.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+        med(v)
+    }
+
+    /// The four W_1 sweeps of one step, in microseconds (`cargo test --release --lib
+    /// kernel_timings -- --ignored --nocapture`).
+    #[test]
+    #[ignore]
+    fn kernel_timings() {
+        let f = |r: usize, c: usize| {
+            DMatrix::from_fn(r, c, |i, j| ((i * 7 + j * 13) % 17) as f32 * 0.01)
+        };
+        let (h, d, b) = (64usize, 7424usize, 5usize);
+        let mut w = f(h, d);
+        let x = f(d, 2 * b);
+        let mut z = f(h, 2 * b);
+        let mut lo = f(d, 2 * b);
+        let mut dg = f(h, b);
+        let reps = 300;
+        let enc = time(reps, || {
+            gemm_block(
+                1.0,
+                View::of(&w),
+                View::cols_of(&x, 0, b),
+                0.0,
+                &mut z,
+                0,
+                0,
+            )
+        });
+        let g = z.clone();
+        let dec = time(reps, || {
+            let mut r0 = 0;
+            while r0 < d {
+                let n = 512.min(d - r0);
+                gemm_block(
+                    1.0,
+                    View::cols_of(&w, r0, n).t(),
+                    View::cols_of(&g, b, b),
+                    0.0,
+                    &mut lo,
+                    r0,
+                    b,
+                );
+                r0 += n;
+            }
+        });
+        let dec_hot = time(reps, || {
+            for _ in 0..58 {
+                gemm_block(
+                    1.0,
+                    View::cols_of(&w, 0, 128).t(),
+                    View::cols_of(&g, b, b),
+                    0.0,
+                    &mut lo,
+                    0,
+                    b,
+                );
+            }
+        });
+        let upd_hot = time(reps, || {
+            for _ in 0..58 {
+                gemm_block(
+                    -1e-9,
+                    View::cols_of(&g, 0, 2 * b),
+                    View::cols_of(&x, 0, 2 * b).sub_rows(0, 128).t(),
+                    1.0,
+                    &mut w,
+                    0,
+                    0,
+                );
+            }
+        });
+        println!("hot: dec {dec_hot:.1} upd {upd_hot:.1}");
+        let dgt = time(reps, || {
+            let mut r0 = 0;
+            while r0 < d {
+                let n = 512.min(d - r0);
+                gemm_block(
+                    1.0,
+                    View::cols_of(&w, r0, n),
+                    View::cols_of(&x, b, b).sub_rows(r0, n),
+                    1.0,
+                    &mut dg,
+                    0,
+                    0,
+                );
+                r0 += n;
+            }
+        });
+        let upd = time(reps, || {
+            gemm(
+                -1e-9,
+                View::cols_of(&g, 0, 2 * b),
+                View::cols_of(&x, 0, 2 * b).t(),
+                1.0,
+                &mut w,
+            )
+        });
+        let fl = (2 * h * d * b) as f64;
+        println!(
+            "enc {enc:.1} us ({:.1} GF/s), dec {dec:.1} ({:.1}), dG {dgt:.1} ({:.1}), upd {upd:.1} ({:.1})",
+            fl / enc / 1e3,
+            fl / dec / 1e3,
+            fl / dgt / 1e3,
+            2.0 * fl / upd / 1e3
+        );
+    }
+}
+
+/// Property tests: every kernel, on both paths, against a naive f64 product, on random
+/// shapes (1 row, odd sizes, sizes that are not multiples of the tiles: 8 and 16 rows, 64
+/// row panels, KB columns, 4 x 2 and 8 x 1 dot blocks, 5-column rank tiles), random
+/// alpha and beta in {0, 1, other}, padded leading dimensions, and a border around C
+/// that must stay untouched.
+#[cfg(test)]
+mod kernel_props {
+    use super::skinny::{run, Gemm, Kernel};
+    use proptest::prelude::*;
+
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f32 {
+            self.0 = self
+                .0
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            ((self.0 >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+        }
+        fn vec(&mut self, n: usize) -> Vec<f32> {
+            (0..n).map(|_| self.next()).collect()
+        }
+    }
+
+    /// Checks `kernel` on an m x k by k x n product. A is column-major (`rsa` = 1) for the
+    /// column and rank kernels, row-major (`csa` = 1) for the dot kernel; B is
+    /// column-major except for the rank kernel, which reads it transposed (as the weight
+    /// update does).
+    fn check(kernel: Kernel, (m, k, n): (usize, usize, usize), beta: f32, seed: u64) {
+        let mut rng = Lcg(seed);
+        let alpha = 0.25 + rng.next();
+        let pad = (seed % 5) as usize;
+        let (a_rows, a_cols) = if kernel == Kernel::Dots {
+            (k, m)
+        } else {
+            (m, k)
+        };
+        let lda = a_rows + pad;
+        let a = rng.vec(lda * a_cols);
+        let (rsa, csa) = if kernel == Kernel::Dots {
+            (lda as isize, 1)
+        } else {
+            (1, lda as isize)
+        };
+        let (b_rows, b_cols) = if kernel == Kernel::Rank {
+            (n, k)
+        } else {
+            (k, n)
+        };
+        let ldb = b_rows + (seed % 3) as usize;
+        let b = rng.vec(ldb * b_cols);
+        let (rsb, csb) = if kernel == Kernel::Rank {
+            (ldb as isize, 1)
+        } else {
+            (1, ldb as isize)
+        };
+        // C: the product's block at (1, 1) of an (m + 3) x (n + 2) matrix.
+        let ldc = m + 3;
+        let c0 = rng.vec(ldc * (n + 2));
+        let at = |i: usize, p: usize| a[i * rsa as usize + p * csa as usize] as f64;
+        let bt = |p: usize, j: usize| b[p * rsb as usize + j * csb as usize] as f64;
+        for simd in [false, true] {
+            let mut c = c0.clone();
+            let g = Gemm {
+                m,
+                k,
+                n,
+                alpha,
+                beta,
+                a: a.as_ptr(),
+                rsa,
+                csa,
+                b: b.as_ptr(),
+                rsb,
+                csb,
+                c: c[ldc + 1..].as_mut_ptr(),
+                ldc: ldc as isize,
+            };
+            // SAFETY: every element the strides reach lies inside a, b and c's block.
+            if !unsafe { run(kernel, simd, &g) } {
+                continue;
+            }
+            for j in 0..n + 2 {
+                for i in 0..ldc {
+                    let (got, old) = (c[i + j * ldc], c0[i + j * ldc]);
+                    let inside = (1..=m).contains(&i) && (1..=n).contains(&j);
+                    if !inside {
+                        assert_eq!(
+                            got.to_bits(),
+                            old.to_bits(),
+                            "{kernel:?} wrote outside C at ({i}, {j})"
+                        );
+                        continue;
+                    }
+                    let (r, q) = (i - 1, j - 1);
+                    let (mut s, mut mag) = (0.0f64, 0.0f64);
+                    for p in 0..k {
+                        s += at(r, p) * bt(p, q);
+                        mag += (at(r, p) * bt(p, q)).abs();
+                    }
+                    let want = alpha as f64 * s
+                        + if beta == 0.0 {
+                            0.0
+                        } else {
+                            beta as f64 * old as f64
+                        };
+                    let tol =
+                        1e-5 * (alpha.abs() as f64 * mag + (beta as f64 * old as f64).abs()) + 1e-6;
+                    assert!(
+                        (got as f64 - want).abs() <= tol,
+                        "{kernel:?} simd={simd} {m}x{k}x{n} beta {beta}: C[{r}, {q}] = {got}, want {want}"
+                    );
+                }
+            }
+        }
+    }
+
+    fn beta() -> impl Strategy<Value = f32> {
+        prop_oneof![Just(0.0f32), Just(1.0f32), Just(-0.75f32)]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+
+        #[test]
+        fn column_kernel(m in 1usize..150, k in 1usize..200, n in 1usize..=8, beta in beta(), seed: u64) {
+            check(Kernel::Cols, (m, k, n), beta, seed);
+        }
+
+        #[test]
+        fn dot_kernel(m in 1usize..40, k in 1usize..90, n in 1usize..=8, beta in beta(), seed: u64) {
+            check(Kernel::Dots, (m, k, n), beta, seed);
+        }
+
+        #[test]
+        fn rank_kernel(m in 1usize..90, k in 1usize..=16, n in 1usize..40, beta in beta(), seed: u64) {
+            check(Kernel::Rank, (m, k, n), beta, seed);
+        }
+    }
+
+    /// The shapes of the paper's network and a few edges, explicitly.
+    #[test]
+    fn network_and_edge_shapes() {
+        for (i, &(m, k, n)) in [
+            (64usize, 7424usize, 5usize),
+            (64, 512, 5),
+            (1, 1, 1),
+            (1, 17, 8),
+            (17, 1, 1),
+            (65, 65, 7),
+            (79, 130, 6),
+            (129, 63, 3),
+        ]
+        .iter()
+        .enumerate()
+        {
+            for beta in [0.0, 1.0, 0.5] {
+                check(Kernel::Cols, (m, k, n), beta, i as u64);
+                check(Kernel::Dots, (m.min(600), k.min(80), n), beta, i as u64);
+                check(Kernel::Rank, (m, k.min(16), n.max(m % 23)), beta, i as u64);
+            }
+        }
+        check(Kernel::Dots, (512, 64, 5), 0.0, 9);
+        check(Kernel::Rank, (64, 10, 7424), 1.0, 10);
     }
 }
