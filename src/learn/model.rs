@@ -42,7 +42,7 @@
 
 use super::config::{LearnerConfig, LearnerConfigError, ModelKind, PoolSource, ValidLearnerConfig};
 use super::controller::{AdaptAction, LossTracker, QController, State};
-use super::network::{Network, StepLoss};
+use super::network::{DaeStep, Network, StepLoss};
 use super::pools::{PoolBatch, Pools};
 use super::{Adaptation, Labels, Learner, TrainReport};
 use crate::action::NUM_ACTIONS;
@@ -259,13 +259,21 @@ impl Model {
             let imgs: Vec<&Observation> = b.images.iter().map(|a| a.as_ref()).collect();
             let c = Network::centred(&self.mean_f32, &imgs);
             let u = Network::unit(&imgs);
-            let (lr, p) = (self.cfg.learning_rate, self.cfg.corruption);
+            let step = self.dae_step(None);
             for l in 0..self.net.layers().len() {
                 for _ in 0..self.cfg.denoise_steps {
-                    self.net
-                        .layer_dae_step(l, &c, &u, lr, p, None, &mut self.rng);
+                    self.net.layer_dae_step(l, &c, &u, step, &mut self.rng);
                 }
             }
+        }
+    }
+
+    /// The configured layer-wise denoising step, on neurons `first_row..` if given.
+    fn dae_step(&self, first_row: Option<usize>) -> DaeStep {
+        DaeStep {
+            lr: self.cfg.learning_rate,
+            corruption: self.cfg.corruption,
+            first_row,
         }
     }
 
@@ -277,9 +285,8 @@ impl Model {
                 let imgs: Vec<&Observation> = b.images.iter().map(|a| a.as_ref()).collect();
                 let c = Network::centred(&self.mean_f32, &imgs);
                 let u = Network::unit(&imgs);
-                let (lr, p) = (self.cfg.learning_rate, self.cfg.corruption);
-                self.net
-                    .layer_dae_step(l, &c, &u, lr, p, None, &mut self.rng);
+                let step = self.dae_step(None);
+                self.net.layer_dae_step(l, &c, &u, step, &mut self.rng);
             }
         }
     }
@@ -325,9 +332,8 @@ impl Model {
             for chunk in hard.chunks(bs).take(self.cfg.increment_batches) {
                 let cb = c.select_columns(chunk.iter());
                 let ub = u.select_columns(chunk.iter());
-                let (lr, p) = (self.cfg.learning_rate, self.cfg.corruption);
-                self.net
-                    .layer_dae_step(l, &cb, &ub, lr, p, Some(first), &mut self.rng);
+                let step = self.dae_step(Some(first));
+                self.net.layer_dae_step(l, &cb, &ub, step, &mut self.rng);
             }
         }
         self.pool(self.cfg.finetune_batches);

@@ -109,6 +109,18 @@ pub struct StepLoss {
     pub l_gen: f32,
 }
 
+/// The settings of one layer-wise denoising step ([`Network::layer_dae_step`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DaeStep {
+    /// SGD learning rate.
+    pub lr: f32,
+    /// Masking noise: the probability of zeroing each input value (section 3.3).
+    pub corruption: f32,
+    /// `Some(r0)`: train only neurons `r0..` (Increment's new neurons); `None`: the
+    /// whole layer, decoder bias included.
+    pub first_row: Option<usize>,
+}
+
 /// Dense gradients for the tests: per layer (dW, db, db'), then head a's (dv, dc).
 #[cfg(test)]
 pub(crate) type DenseGrads = (
@@ -783,17 +795,19 @@ impl Network {
     /// `r0..` (their incoming weights, which are also their decoder weights, and their
     /// biases) are trained: Increment's greedy initialisation of new neurons. Returns the
     /// layer's L_gen (sum over inputs, mean over the batch).
-    #[allow(clippy::too_many_arguments)]
     pub fn layer_dae_step(
         &mut self,
         l: usize,
         centred: &DMatrix<f32>,
         unit: &DMatrix<f32>,
-        lr: f32,
-        corruption: f32,
-        first_row: Option<usize>,
+        step: DaeStep,
         rng: &mut impl RngCore,
     ) -> f32 {
+        let DaeStep {
+            lr,
+            corruption,
+            first_row,
+        } = step;
         let (inp, tgt) = self.layer_input(l, centred, unit);
         let b = inp.ncols();
         let bf = b as f32;
@@ -1203,7 +1217,12 @@ mod tests {
             let before = net.clone();
             let lr = 1e-3;
             let mut zero_rng = ChaCha8Rng::seed_from_u64(0);
-            net.layer_dae_step(l, &c, &u, lr, 0.0, None, &mut zero_rng);
+            let step = DaeStep {
+                lr,
+                corruption: 0.0,
+                first_row: None,
+            };
+            net.layer_dae_step(l, &c, &u, step, &mut zero_rng);
             let after = net.clone();
             net = before.clone();
             let eps = 1e-2f32;
@@ -1248,7 +1267,12 @@ mod tests {
         let mut net = Network::new(9, &[6, 4], &mut rng);
         let (c, u) = rand_batch(9, 5, &mut rng);
         let before = net.clone();
-        net.layer_dae_step(0, &c, &u, 0.5, 0.15, Some(4), &mut rng);
+        let step = DaeStep {
+            lr: 0.5,
+            corruption: 0.15,
+            first_row: Some(4),
+        };
+        net.layer_dae_step(0, &c, &u, step, &mut rng);
         let (w0, w1) = (&before.layers()[0].w, &net.layers()[0].w);
         assert_eq!(w0.rows(0, 4), w1.rows(0, 4));
         assert_ne!(w0.rows(4, 2), w1.rows(4, 2));
