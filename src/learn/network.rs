@@ -539,12 +539,21 @@ impl Network {
             let hi = ws.hi[j - 1].as_mut_slice();
             let (dz, a) = hi.split_at_mut(b * h);
             let da = ws.tmp[j - 1].as_slice();
-            let labelled: Vec<usize> = (0..NUM_ACTIONS).filter(|&k| targets[k].is_some()).collect();
+            // The labelled heads, in order (no allocation in the step).
+            let mut heads = [0usize; NUM_ACTIONS];
+            let mut nl = 0;
+            for (k, t) in targets.iter().enumerate() {
+                if t.is_some() {
+                    heads[nl] = k;
+                    nl += 1;
+                }
+            }
+            let labelled = &heads[..nl];
             for i in 0..b {
                 for k in 0..h {
                     let av = a[i * h + k];
                     let mut g = da[i * h + k];
-                    for &act in &labelled {
+                    for &act in labelled {
                         g += self.heads.v[(act, k)] * ws.head[act * b + i];
                     }
                     dz[i * h + k] = g * av * (1.0 - av);
