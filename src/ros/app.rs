@@ -1,6 +1,7 @@
 //! The `main` every driver node shares: start the node, run it, report why it stopped.
 
-use super::{Node, RosError};
+use super::error::RosError;
+use super::node::Node;
 
 /// Why a node could not run.
 #[derive(Debug)]

@@ -5,7 +5,7 @@
 //! the process arguments; here they are only recognised so that [`strip_ros_args`] can hand
 //! a node's own flags to its CLI parser.
 
-use super::RosError;
+use super::error::RosError;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 

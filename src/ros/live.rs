@@ -7,8 +7,6 @@
 //! node read it at start and would not apply it. ROS 1: the parameter server is read again at
 //! each poll (what `rosparam set` changes).
 
-use super::node::LogLevel;
-use super::ros1;
 use serde::de::DeserializeOwned;
 use serde_json::Value;
 use std::marker::PhantomData;
@@ -21,7 +19,7 @@ pub(crate) type Check = Arc<dyn Fn(&Value) -> Result<(), String> + Send + Sync>;
 
 /// The path of `name` inside the group `prefix`: "" for the group itself (a plain value),
 /// `a.b` for `prefix.a.b`; None when `name` is outside the group.
-fn relative<'a>(prefix: &str, name: &'a str) -> Option<&'a str> {
+pub(crate) fn relative<'a>(prefix: &str, name: &'a str) -> Option<&'a str> {
     if name == prefix {
         Some("")
     } else {
@@ -48,7 +46,7 @@ pub(crate) fn leaves(prefix: &str, v: &Value) -> Vec<(String, Value)> {
 
 /// Replaces the leaf at `path` ("" for a plain value) with `new`; false when there is no
 /// such leaf (a group cannot be replaced whole, an unknown field cannot be added).
-fn set_leaf(v: &mut Value, path: &str, new: Value) -> bool {
+pub(crate) fn set_leaf(v: &mut Value, path: &str, new: Value) -> bool {
     let mut at = v;
     if !path.is_empty() {
         for key in path.split('.') {
@@ -69,7 +67,7 @@ fn set_leaf(v: &mut Value, path: &str, new: Value) -> bool {
 }
 
 /// The value at leaf `path` of `v`, if there is one.
-fn get_leaf<'a>(v: &'a Value, path: &str) -> Option<&'a Value> {
+pub(crate) fn get_leaf<'a>(v: &'a Value, path: &str) -> Option<&'a Value> {
     if path.is_empty() {
         return Some(v);
     }
@@ -162,52 +160,55 @@ impl LiveRegistry {
     }
 }
 
-pub(crate) enum LiveInner {
-    Ros1 {
-        prefix: String,
-        last: Value,
-        /// The last value refused, so that it is logged once.
-        refused: Option<Value>,
-        check: Check,
-    },
-    Ros2 {
-        registry: Arc<LiveRegistry>,
-        index: usize,
-        generation: u64,
-    },
+/// Where a group's new values come from: the ROS 2 registry or, on ROS 1, the parameter
+/// server. A backend makes one per group.
+pub(crate) trait LiveSource: Send + Sync {
+    /// The group's whole new value if it changed since the last call and passed its check;
+    /// `caller` is where the node polled, for the log of a refused value.
+    fn poll(&mut self, caller: &'static Location<'static>) -> Option<Value>;
+}
+
+/// A group of the ROS 2 registry, registered at `index`.
+struct RegistrySource {
+    registry: Arc<LiveRegistry>,
+    index: usize,
+    generation: u64,
+}
+
+impl LiveSource for RegistrySource {
+    fn poll(&mut self, _caller: &'static Location<'static>) -> Option<Value> {
+        let (g, value) = self.registry.snapshot(self.index);
+        if g == self.generation {
+            return None;
+        }
+        self.generation = g;
+        Some(value)
+    }
+}
+
+/// The group registered at `index` of `registry`: changes from now on are reported.
+pub(crate) fn registry_source(registry: Arc<LiveRegistry>, index: usize) -> Box<dyn LiveSource> {
+    let (generation, _) = registry.snapshot(index);
+    Box::new(RegistrySource {
+        registry,
+        index,
+        generation,
+    })
 }
 
 /// A group of parameters that the node applies while it runs: a struct whose fields are the
 /// parameters `prefix.field` (nested structs `prefix.outer.inner`), or a plain value that is
 /// the parameter `prefix`. Made by [`super::Node::live_params`].
 pub struct LiveParams<T> {
-    pub(crate) inner: LiveInner,
-    pub(crate) _t: PhantomData<fn() -> T>,
+    source: Box<dyn LiveSource>,
+    _t: PhantomData<fn() -> T>,
 }
 
 impl<T> LiveParams<T> {
-    /// A ROS 2 group, registered at `index`: changes from now on are reported.
-    pub(crate) fn ros2(registry: Arc<LiveRegistry>, index: usize) -> Self {
-        let (generation, _) = registry.snapshot(index);
+    /// The group whose values come from `source`.
+    pub(crate) fn new(source: Box<dyn LiveSource>) -> Self {
         LiveParams {
-            inner: LiveInner::Ros2 {
-                registry,
-                index,
-                generation,
-            },
-            _t: PhantomData,
-        }
-    }
-
-    /// A ROS 1 group whose value is `current` now.
-    pub(crate) fn ros1(prefix: &str, current: Value, check: Check) -> Self {
-        LiveParams {
-            inner: LiveInner::Ros1 {
-                prefix: prefix.to_string(),
-                last: current,
-                refused: None,
-                check,
-            },
+            source,
             _t: PhantomData,
         }
     }
@@ -221,56 +222,8 @@ impl<T: DeserializeOwned> LiveParams<T> {
     /// before it is stored.
     #[track_caller]
     pub fn poll(&mut self) -> Option<T> {
-        match &mut self.inner {
-            LiveInner::Ros2 {
-                registry,
-                index,
-                generation,
-            } => {
-                let (g, value) = registry.snapshot(*index);
-                if g == *generation {
-                    return None;
-                }
-                *generation = g;
-                serde_json::from_value(value).ok()
-            }
-            LiveInner::Ros1 {
-                prefix,
-                last,
-                refused,
-                check,
-            } => {
-                let read = ros1::read_param(prefix).ok().flatten()?;
-                let mut candidate = last.clone();
-                for (name, _) in leaves(prefix, last) {
-                    let path = relative(prefix, &name).unwrap_or_default();
-                    if let Some(v) = get_leaf(&read, path) {
-                        set_leaf(&mut candidate, path, v.clone());
-                    }
-                }
-                if candidate == *last {
-                    return None;
-                }
-                let t = check(&candidate)
-                    .and_then(|()| {
-                        serde_json::from_value::<T>(candidate.clone()).map_err(|e| e.to_string())
-                    })
-                    .map_err(|m| {
-                        if refused.as_ref() != Some(&candidate) {
-                            ros1::log(
-                                LogLevel::Error,
-                                &format!("parameter ~{prefix} = {candidate} refused: {m}"),
-                                Location::caller(),
-                            );
-                            *refused = Some(candidate.clone());
-                        }
-                    })
-                    .ok()?;
-                *last = candidate;
-                *refused = None;
-                Some(t)
-            }
-        }
+        let v = self.source.poll(Location::caller())?;
+        serde_json::from_value(v).ok()
     }
 }
 
@@ -338,14 +291,8 @@ mod tests {
         let (r, i) = registry();
         r.serve();
         let registry = Arc::new(r);
-        let mut live: LiveParams<serde_json::Map<String, Value>> = LiveParams {
-            inner: LiveInner::Ros2 {
-                registry: registry.clone(),
-                index: i,
-                generation: 0,
-            },
-            _t: PhantomData,
-        };
+        let mut live: LiveParams<serde_json::Map<String, Value>> =
+            LiveParams::new(registry_source(registry.clone(), i));
         assert_eq!(live.poll(), None);
         registry.applied("selection.mu2", Some(json!(1.0)));
         let v = live.poll().expect("a change");

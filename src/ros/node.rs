@@ -20,258 +20,40 @@
 //! ```
 
 use super::args::Backend;
-use super::live::LiveParams;
+use super::backend::{LogLevel, Middleware, Qos};
+use super::error::RosError;
+use super::handles::{Publisher, Subscription};
+use super::live::{Check, LiveParams};
 use super::msg::builtin_interfaces::Time;
 use super::msg::Message;
-use super::{ros1, ros2, RosError};
+use super::ros1::Ros1Node;
+use super::ros2::Ros2Node;
 use serde::de::DeserializeOwned;
-use std::collections::VecDeque;
 use std::panic::Location;
-use std::sync::{Arc, Condvar, Mutex};
-use std::time::{Duration, Instant};
+use std::sync::Arc;
+use std::time::Duration;
 
-/// Quality of service, reduced to what both middlewares express.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Qos {
-    /// Messages kept per publisher/subscription (ROS 1 queue_size, ROS 2 keep-last depth).
-    pub depth: usize,
-    /// ROS 2 reliable (true) or best effort. ROS 1 (TCPROS) is always reliable.
-    pub reliable: bool,
-    /// Late subscribers get the last message: ROS 1 latching, ROS 2 transient-local.
-    pub latched: bool,
-}
-
-impl Default for Qos {
-    /// The ROS 2 default profile: reliable, keep last 10, volatile.
-    fn default() -> Self {
-        Qos {
-            depth: 10,
-            reliable: true,
-            latched: false,
-        }
-    }
-}
-
-impl Qos {
-    /// Sensor streams: best effort, keep last 5 (ROS 2's sensor-data profile).
-    pub fn sensor_data() -> Self {
-        Qos {
-            depth: 5,
-            reliable: false,
-            latched: false,
-        }
-    }
-
-    /// Reliable and latched, depth 1: state that late joiners need (maps, status).
-    pub fn latched() -> Self {
-        Qos {
-            depth: 1,
-            reliable: true,
-            latched: true,
-        }
-    }
-
-    /// This profile with another depth.
-    pub fn with_depth(self, depth: usize) -> Self {
-        Qos {
-            depth: depth.max(1),
-            ..self
-        }
-    }
-}
-
-/// Severity of a log message; each maps to the level of the same name on both middlewares.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum LogLevel {
-    /// Debugging detail.
-    Debug,
-    /// Normal operation.
-    Info,
-    /// Something unexpected that the node handled.
-    Warn,
-    /// Something failed; the node keeps running.
-    Error,
-    /// The node cannot go on.
-    Fatal,
-}
-
-/// The keep-last queue between a middleware's receive thread and the node: when full, the
-/// oldest message goes, as with ROS queues.
-pub(crate) struct Queue<M> {
-    state: Mutex<QueueState<M>>,
-    ready: Condvar,
-    depth: usize,
-}
-
-struct QueueState<M> {
-    items: VecDeque<M>,
-    dropped: u64,
-    errors: u64,
-    last_error: Option<String>,
-}
-
-impl<M> Queue<M> {
-    pub(crate) fn new(depth: usize) -> Arc<Self> {
-        Arc::new(Queue {
-            state: Mutex::new(QueueState {
-                items: VecDeque::new(),
-                dropped: 0,
-                errors: 0,
-                last_error: None,
-            }),
-            ready: Condvar::new(),
-            depth: depth.max(1),
-        })
-    }
-
-    fn lock(&self) -> std::sync::MutexGuard<'_, QueueState<M>> {
-        // A panicking sender cannot leave the queue inconsistent: keep going.
-        self.state.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
-    pub(crate) fn push(&self, m: M) {
-        let mut s = self.lock();
-        if s.items.len() >= self.depth {
-            s.items.pop_front();
-            s.dropped += 1;
-        }
-        s.items.push_back(m);
-        drop(s);
-        self.ready.notify_one();
-    }
-
-    /// Records a message that arrived but could not be decoded.
-    pub(crate) fn error(&self, e: String) {
-        let mut s = self.lock();
-        s.errors += 1;
-        s.last_error = Some(e);
-    }
-}
-
-/// A typed publisher on either middleware.
-pub struct Publisher<M: Message> {
-    pub(crate) inner: PublisherInner<M>,
-    pub(crate) topic: String,
-}
-
-pub(crate) enum PublisherInner<M: Message> {
-    Ros1(rosrust::Publisher<M::Ros1>),
-    // Boxed: the DDS writer is several times the size of rosrust's handle.
-    Ros2(Box<ros2::Ros2Publisher<M>>),
-}
-
-impl<M: Message> Publisher<M> {
-    /// Sends `msg`. On ROS 1 a zero Header.stamp is replaced by the current time (rosrust).
-    pub fn publish(&self, msg: M) -> Result<(), RosError> {
-        match &self.inner {
-            PublisherInner::Ros1(p) => p
-                .send(msg.into_ros1())
-                .map_err(|e| RosError::Ros1(format!("publish on {}: {e}", self.topic))),
-            PublisherInner::Ros2(p) => p.publish(msg, &self.topic),
-        }
-    }
-
-    /// The resolved topic name.
-    pub fn topic(&self) -> &str {
-        &self.topic
-    }
-
-    /// Number of subscribers currently matched.
-    pub fn subscriber_count(&self) -> usize {
-        match &self.inner {
-            PublisherInner::Ros1(p) => p.subscriber_count(),
-            PublisherInner::Ros2(p) => p.subscriber_count(),
-        }
-    }
-
-    /// Waits until at least `n` subscribers are matched; false on timeout. Useful because
-    /// messages sent before a subscriber connects are lost unless the topic is latched.
-    pub fn wait_for_subscribers(&self, n: usize, timeout: Duration) -> bool {
-        let end = Instant::now() + timeout;
-        while self.subscriber_count() < n {
-            if Instant::now() >= end {
-                return false;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        true
-    }
-}
-
-/// A typed subscription on either middleware; messages wait in a keep-last queue of the
-/// subscription's depth until taken.
-pub struct Subscription<M> {
-    pub(crate) queue: Arc<Queue<M>>,
-    pub(crate) topic: String,
-    // Dropping this stops delivery (rosrust unsubscribes; the ROS 2 receive thread ends).
-    pub(crate) _handle: SubscriptionHandle,
-}
-
-pub(crate) enum SubscriptionHandle {
-    Ros1(#[allow(dead_code)] rosrust::Subscriber),
-    Ros2(#[allow(dead_code)] ros2::Ros2SubscriptionHandle),
-    /// Nothing to stop (queue tests).
-    #[cfg(test)]
-    None,
-}
-
-impl<M> Subscription<M> {
-    /// The next queued message, if any, without waiting.
-    pub fn try_recv(&self) -> Option<M> {
-        self.queue.lock().items.pop_front()
-    }
-
-    /// The next message, waiting up to `timeout` for one.
-    pub fn recv_timeout(&self, timeout: Duration) -> Option<M> {
-        let end = Instant::now() + timeout;
-        let mut s = self.queue.lock();
-        loop {
-            if let Some(m) = s.items.pop_front() {
-                return Some(m);
-            }
-            let now = Instant::now();
-            if now >= end {
-                return None;
-            }
-            s = self
-                .queue
-                .ready
-                .wait_timeout(s, end - now)
-                .unwrap_or_else(|e| e.into_inner())
-                .0;
-        }
-    }
-
-    /// Everything queued, oldest first.
-    pub fn drain(&self) -> Vec<M> {
-        self.queue.lock().items.drain(..).collect()
-    }
-
-    /// Messages dropped because the queue was full.
-    pub fn dropped(&self) -> u64 {
-        self.queue.lock().dropped
-    }
-
-    /// Messages that arrived but could not be decoded, and the last such error.
-    pub fn decode_errors(&self) -> (u64, Option<String>) {
-        let s = self.queue.lock();
-        (s.errors, s.last_error.clone())
-    }
-
-    /// The resolved topic name.
-    pub fn topic(&self) -> &str {
-        &self.topic
-    }
-}
-
-/// A ROS node on the middleware chosen at run time.
+/// A ROS node on the middleware chosen at run time. Cloning gives another handle on the
+/// same node (for a thread of its own).
+#[derive(Clone)]
 pub struct Node {
-    inner: NodeInner,
+    inner: Arc<NodeInner>,
 }
 
 enum NodeInner {
-    Ros1(ros1::Ros1Node),
-    Ros2(ros2::Ros2Node),
+    Ros1(Ros1Node),
+    Ros2(Ros2Node),
+}
+
+/// Runs `$e` with `$b` bound to the node's backend, whichever it is: the one place that
+/// chooses between them.
+macro_rules! on_backend {
+    ($node:expr, $b:ident => $e:expr) => {
+        match &*$node.inner {
+            NodeInner::Ros1($b) => $e,
+            NodeInner::Ros2($b) => $e,
+        }
+    };
 }
 
 impl Node {
@@ -287,15 +69,17 @@ impl Node {
     /// rosrust always reads the process's own arguments, so for ROS 1 `args` is unused.
     pub fn init_with(name: &str, backend: Backend, args: &[String]) -> Result<Node, RosError> {
         let inner = match backend {
-            Backend::Ros1 => NodeInner::Ros1(ros1::Ros1Node::init(name)?),
-            Backend::Ros2 => NodeInner::Ros2(ros2::Ros2Node::init(name, args)?),
+            Backend::Ros1 => NodeInner::Ros1(Ros1Node::init(name)?),
+            Backend::Ros2 => NodeInner::Ros2(Ros2Node::init(name, args)?),
         };
-        Ok(Node { inner })
+        Ok(Node {
+            inner: Arc::new(inner),
+        })
     }
 
     /// Which middleware this node talks.
     pub fn backend(&self) -> Backend {
-        match self.inner {
+        match *self.inner {
             NodeInner::Ros1(_) => Backend::Ros1,
             NodeInner::Ros2(_) => Backend::Ros2,
         }
@@ -303,19 +87,13 @@ impl Node {
 
     /// The fully qualified node name (`/ns/name`), after any renaming on the command line.
     pub fn name(&self) -> String {
-        match &self.inner {
-            NodeInner::Ros1(n) => n.name(),
-            NodeInner::Ros2(n) => n.name(),
-        }
+        on_backend!(self, b => b.name())
     }
 
     /// Advertises `topic` (relative names resolve in the node's namespace, `~/x` under the
     /// node, remaps apply).
     pub fn publisher<M: Message>(&self, topic: &str, qos: Qos) -> Result<Publisher<M>, RosError> {
-        match &self.inner {
-            NodeInner::Ros1(n) => n.publisher(topic, qos),
-            NodeInner::Ros2(n) => n.publisher(topic, qos),
-        }
+        on_backend!(self, b => b.publisher(topic, qos))
     }
 
     /// Subscribes to `topic`; see [`Subscription`].
@@ -324,10 +102,7 @@ impl Node {
         topic: &str,
         qos: Qos,
     ) -> Result<Subscription<M>, RosError> {
-        match &self.inner {
-            NodeInner::Ros1(n) => n.subscribe(topic, qos),
-            NodeInner::Ros2(n) => n.subscribe(topic, qos),
-        }
+        on_backend!(self, b => b.subscribe(topic, qos))
     }
 
     /// The node's private parameter `name`, or None when unset. ROS 1 reads `~name` from the
@@ -336,10 +111,7 @@ impl Node {
     /// `ros2 param set`).
     /// Integers are accepted where floats are asked for.
     pub fn param<T: DeserializeOwned>(&self, name: &str) -> Result<Option<T>, RosError> {
-        let v = match &self.inner {
-            NodeInner::Ros1(n) => n.param_value(name)?,
-            NodeInner::Ros2(n) => n.param_value(name),
-        };
+        let v = on_backend!(self, b => b.param_value(name))?;
         match v {
             None => Ok(None),
             Some(v) => serde_json::from_value(v.clone())
@@ -422,45 +194,31 @@ impl Node {
             name: prefix.to_string(),
             msg: e.to_string(),
         })?;
-        let check: super::live::Check = std::sync::Arc::new(move |v: &serde_json::Value| {
+        let check: Check = Arc::new(move |v: &serde_json::Value| {
             let t: T = serde_json::from_value(v.clone()).map_err(|e| e.to_string())?;
             check(&t)
         });
-        match &self.inner {
-            NodeInner::Ros1(_) => Ok(LiveParams::ros1(prefix, value, check)),
-            NodeInner::Ros2(n) => {
-                let (registry, index) = n.live(prefix, value, check)?;
-                Ok(LiveParams::ros2(registry, index))
-            }
-        }
+        let source = on_backend!(self, b => b.live(prefix, value, check))?;
+        Ok(LiveParams::new(source))
     }
 
     /// The current ROS time: simulated time from /clock when `use_sim_time` is set (the
     /// global `/use_sim_time` on ROS 1, the node parameter on ROS 2), else the wall clock.
     /// Simulated time is zero until the first /clock message.
     pub fn now(&self) -> Time {
-        match &self.inner {
-            NodeInner::Ros1(_) => super::msg::convert::time_from_ros1(rosrust::now()),
-            NodeInner::Ros2(n) => n.now(),
-        }
+        on_backend!(self, b => b.now())
     }
 
     /// Whether ROS time is simulated.
     pub fn use_sim_time(&self) -> bool {
-        match &self.inner {
-            NodeInner::Ros1(n) => n.use_sim_time(),
-            NodeInner::Ros2(n) => n.use_sim_time(),
-        }
+        on_backend!(self, b => b.use_sim_time())
     }
 
     /// Logs `msg` to the console and to /rosout, with the caller's file and line.
     #[track_caller]
     pub fn log(&self, level: LogLevel, msg: impl AsRef<str>) {
         let loc = Location::caller();
-        match &self.inner {
-            NodeInner::Ros1(_) => ros1::log(level, msg.as_ref(), loc),
-            NodeInner::Ros2(n) => n.log(level, msg.as_ref(), loc),
-        }
+        on_backend!(self, b => b.log(level, msg.as_ref(), loc))
     }
 
     /// [`Node::log`] at debug level.
@@ -489,18 +247,12 @@ impl Node {
 
     /// False once shutdown was asked for (SIGINT/SIGTERM, rosnode kill, [`Node::shutdown`]).
     pub fn ok(&self) -> bool {
-        match &self.inner {
-            NodeInner::Ros1(_) => rosrust::is_ok(),
-            NodeInner::Ros2(n) => n.ok(),
-        }
+        on_backend!(self, b => b.ok())
     }
 
     /// Asks the node to stop: [`Node::ok`] turns false.
     pub fn shutdown(&self) {
-        match &self.inner {
-            NodeInner::Ros1(_) => rosrust::shutdown(),
-            NodeInner::Ros2(n) => n.shutdown(),
-        }
+        on_backend!(self, b => b.shutdown())
     }
 
     /// Blocks until [`Node::ok`] turns false.
@@ -518,35 +270,7 @@ mod tests {
     fn assert_send_sync<T: Send + Sync>() {}
 
     #[test]
-    fn handles_can_move_to_threads() {
-        use crate::ros::msg::sensor_msgs::Image;
+    fn nodes_can_move_to_threads() {
         assert_send_sync::<Node>();
-        assert_send_sync::<Publisher<Image>>();
-        assert_send_sync::<Subscription<Image>>();
-    }
-
-    #[test]
-    fn queue_keeps_the_newest() {
-        let q = Queue::new(2);
-        for i in 0..5 {
-            q.push(i);
-        }
-        let s = Subscription {
-            queue: q.clone(),
-            topic: "/t".into(),
-            _handle: SubscriptionHandle::None,
-        };
-        assert_eq!(s.dropped(), 3);
-        assert_eq!(s.drain(), vec![3, 4]);
-        assert_eq!(s.recv_timeout(Duration::from_millis(10)), None);
-        q.error("bad CDR".into());
-        assert_eq!(s.decode_errors(), (1, Some("bad CDR".to_string())));
-        let q2 = q.clone();
-        let t = std::thread::spawn(move || {
-            std::thread::sleep(Duration::from_millis(20));
-            q2.push(7);
-        });
-        assert_eq!(s.recv_timeout(Duration::from_secs(5)), Some(7));
-        t.join().unwrap();
     }
 }

@@ -1,11 +1,12 @@
 //! The ROS 1 backend: rosrust. rosrust keeps one node per process in a global, so this is a
 //! thin handle; it resolves names, remaps and `_param:=` arguments itself.
 
+use super::backend::{LogLevel, Middleware, Qos};
+use super::error::RosError;
+use super::handles::{Publisher, Queue, RawPublisher, Subscription};
+use super::live::{get_leaf, leaves, relative, set_leaf, Check, LiveSource};
+use super::msg::builtin_interfaces::Time;
 use super::msg::Message;
-use super::node::{
-    LogLevel, Publisher, PublisherInner, Qos, Queue, Subscription, SubscriptionHandle,
-};
-use super::RosError;
 use serde_json::Value;
 use std::panic::Location;
 
@@ -19,6 +20,7 @@ fn err(what: &str, e: impl std::fmt::Display) -> RosError {
 }
 
 impl Ros1Node {
+    /// Starts the process's rosrust node `name`.
     pub(crate) fn init(name: &str) -> Result<Self, RosError> {
         // rosrust installs the SIGINT handler that turns rosrust::is_ok() false.
         rosrust::try_init_with_options(name, true).map_err(|e| {
@@ -32,35 +34,37 @@ impl Ros1Node {
             .unwrap_or(false);
         Ok(Ros1Node { use_sim_time })
     }
+}
 
-    pub(crate) fn name(&self) -> String {
+/// A rosrust publisher.
+struct Ros1Publisher<M: Message>(rosrust::Publisher<M::Ros1>);
+
+impl<M: Message> RawPublisher<M> for Ros1Publisher<M> {
+    fn publish(&self, msg: M, topic: &str) -> Result<(), RosError> {
+        self.0
+            .send(msg.into_ros1())
+            .map_err(|e| RosError::Ros1(format!("publish on {topic}: {e}")))
+    }
+
+    fn subscriber_count(&self) -> usize {
+        self.0.subscriber_count()
+    }
+}
+
+impl Middleware for Ros1Node {
+    fn name(&self) -> String {
         rosrust::name()
     }
 
-    pub(crate) fn use_sim_time(&self) -> bool {
-        self.use_sim_time
-    }
-
-    pub(crate) fn publisher<M: Message>(
-        &self,
-        topic: &str,
-        qos: Qos,
-    ) -> Result<Publisher<M>, RosError> {
+    fn publisher<M: Message>(&self, topic: &str, qos: Qos) -> Result<Publisher<M>, RosError> {
         let topic = ros1_topic(topic);
         let mut p = rosrust::publish::<M::Ros1>(&topic, qos.depth)
             .map_err(|e| err(&format!("advertise {topic}"), e))?;
         p.set_latching(qos.latched);
-        Ok(Publisher {
-            inner: PublisherInner::Ros1(p),
-            topic,
-        })
+        Ok(Publisher::new(topic, Box::new(Ros1Publisher::<M>(p))))
     }
 
-    pub(crate) fn subscribe<M: Message>(
-        &self,
-        topic: &str,
-        qos: Qos,
-    ) -> Result<Subscription<M>, RosError> {
+    fn subscribe<M: Message>(&self, topic: &str, qos: Qos) -> Result<Subscription<M>, RosError> {
         let topic = ros1_topic(topic);
         let queue = Queue::new(qos.depth);
         let q = queue.clone();
@@ -68,20 +72,91 @@ impl Ros1Node {
             q.push(M::from_ros1(m))
         })
         .map_err(|e| err(&format!("subscribe {topic}"), e))?;
-        Ok(Subscription {
-            queue,
-            topic,
-            _handle: SubscriptionHandle::Ros1(s),
-        })
+        Ok(Subscription::new(topic, queue, Box::new(s)))
     }
 
-    pub(crate) fn param_value(&self, name: &str) -> Result<Option<Value>, RosError> {
+    fn param_value(&self, name: &str) -> Result<Option<Value>, RosError> {
         read_param(name)
+    }
+
+    fn live(
+        &self,
+        prefix: &str,
+        value: Value,
+        check: Check,
+    ) -> Result<Box<dyn LiveSource>, RosError> {
+        Ok(Box::new(ServerSource {
+            prefix: prefix.to_string(),
+            last: value,
+            refused: None,
+            check,
+        }))
+    }
+
+    fn now(&self) -> Time {
+        super::msg::convert::time_from_ros1(rosrust::now())
+    }
+
+    fn use_sim_time(&self) -> bool {
+        self.use_sim_time
+    }
+
+    /// Logs through rosrust: console plus /rosout (rosgraph_msgs/Log levels 1, 2, 4, 8, 16).
+    fn log(&self, level: LogLevel, msg: &str, loc: &Location) {
+        log(level, msg, loc)
+    }
+
+    fn ok(&self) -> bool {
+        rosrust::is_ok()
+    }
+
+    fn shutdown(&self) {
+        rosrust::shutdown()
+    }
+}
+
+/// A live group read from the parameter server at each poll (what `rosparam set` changes).
+struct ServerSource {
+    prefix: String,
+    last: Value,
+    /// The last value refused, so that it is logged once.
+    refused: Option<Value>,
+    check: Check,
+}
+
+impl LiveSource for ServerSource {
+    fn poll(&mut self, caller: &'static Location<'static>) -> Option<Value> {
+        let prefix = &self.prefix;
+        let read = read_param(prefix).ok().flatten()?;
+        let mut candidate = self.last.clone();
+        for (name, _) in leaves(prefix, &self.last) {
+            let path = relative(prefix, &name).unwrap_or_default();
+            if let Some(v) = get_leaf(&read, path) {
+                set_leaf(&mut candidate, path, v.clone());
+            }
+        }
+        if candidate == self.last {
+            return None;
+        }
+        if let Err(m) = (self.check)(&candidate) {
+            if self.refused.as_ref() != Some(&candidate) {
+                log(
+                    LogLevel::Error,
+                    &format!("parameter ~{prefix} = {candidate} refused: {m}"),
+                    caller,
+                );
+                self.refused = Some(candidate);
+            }
+            return None;
+        }
+        self.last = candidate.clone();
+        self.refused = None;
+        Some(candidate)
     }
 }
 
 /// The process node's private parameter `name` (`~name`, dots as slashes), None when unset.
-pub(crate) fn read_param(name: &str) -> Result<Option<Value>, RosError> {
+fn read_param(name: &str) -> Result<Option<Value>, RosError> {
     let key = format!("~{}", name.replace('.', "/"));
     let p = rosrust::param(&key).ok_or_else(|| RosError::Param {
         name: name.to_string(),
@@ -107,7 +182,7 @@ fn ros1_topic(topic: &str) -> String {
 }
 
 /// Logs through rosrust: console plus /rosout (rosgraph_msgs/Log levels 1, 2, 4, 8, 16).
-pub(crate) fn log(level: LogLevel, msg: &str, loc: &Location) {
+fn log(level: LogLevel, msg: &str, loc: &Location) {
     let l = match level {
         LogLevel::Debug => 1,
         LogLevel::Info => 2,

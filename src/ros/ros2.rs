@@ -4,13 +4,13 @@
 //! subscription gets a receive thread feeding its queue.
 
 use super::args::{fully_qualified, parse_ros2_args, Ros2Args};
-use super::live::{leaves, Check, LiveRegistry};
+use super::backend::{LogLevel, Middleware, Qos};
+use super::error::RosError;
+use super::handles::{Publisher, Queue, RawPublisher, Subscription};
+use super::live::{leaves, registry_source, Check, LiveRegistry, LiveSource};
 use super::msg::builtin_interfaces::Time;
 use super::msg::Message;
-use super::node::{
-    LogLevel, Publisher, PublisherInner, Qos, Queue, Subscription, SubscriptionHandle,
-};
-use super::{ros2_params, RosError};
+use super::ros2_params;
 use futures::{FutureExt, StreamExt};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::dds::{Context, ContextOptions, NodeLoggingHandle, RosoutRaw};
@@ -44,6 +44,7 @@ fn err(what: &str, e: impl std::fmt::Debug) -> RosError {
     RosError::Ros2(format!("{what}: {e:?}"))
 }
 
+/// A ros2-client node with its spinner, parameter services and /clock follower.
 pub(crate) struct Ros2Node {
     node: Arc<Mutex<ros2_client::dds::Node>>,
     logger: NodeLoggingHandle,
@@ -63,19 +64,19 @@ pub(crate) struct Ros2Node {
 }
 
 /// A ros2-client publisher plus the node it needs for matching counts.
-pub(crate) struct Ros2Publisher<M: Message> {
+struct Ros2Publisher<M: Message> {
     publisher: ros2_client::dds::Publisher<M>,
     node: Arc<Mutex<ros2_client::dds::Node>>,
 }
 
-impl<M: Message> Ros2Publisher<M> {
-    pub(crate) fn publish(&self, msg: M, topic: &str) -> Result<(), RosError> {
+impl<M: Message> RawPublisher<M> for Ros2Publisher<M> {
+    fn publish(&self, msg: M, topic: &str) -> Result<(), RosError> {
         self.publisher
             .publish(msg)
             .map_err(|e| err(&format!("publish on {topic}"), e))
     }
 
-    pub(crate) fn subscriber_count(&self) -> usize {
+    fn subscriber_count(&self) -> usize {
         let node = self.node.lock().unwrap_or_else(|e| e.into_inner());
         self.publisher.get_subscription_count(&node)
     }
@@ -113,7 +114,7 @@ pub(crate) fn resolve_topic(
 type OnMessage<M> = Box<dyn Fn(&M) + Send + 'static>;
 
 /// Stops a subscription's receive thread when dropped.
-pub(crate) struct Ros2SubscriptionHandle {
+struct Ros2SubscriptionHandle {
     _stop: futures::channel::oneshot::Sender<()>,
 }
 
@@ -208,6 +209,7 @@ pub(crate) fn context() -> Result<Context, RosError> {
 }
 
 impl Ros2Node {
+    /// Starts node `name` with the ROS 2 arguments in `args`.
     pub(crate) fn init(name: &str, args: &[String]) -> Result<Self, RosError> {
         let Ros2Args {
             params,
@@ -311,10 +313,6 @@ impl Ros2Node {
         Ok(me)
     }
 
-    pub(crate) fn name(&self) -> String {
-        self.fq_name.clone()
-    }
-
     fn lock(&self) -> std::sync::MutexGuard<'_, ros2_client::dds::Node> {
         self.node.lock().unwrap_or_else(|e| e.into_inner())
     }
@@ -336,34 +334,6 @@ impl Ros2Node {
             .create_topic(&name, MessageTypeName::new(M::package(), M::name()), qos)
             .map_err(|e| err(&format!("topic {resolved}"), e))?;
         Ok((resolved, t))
-    }
-
-    pub(crate) fn publisher<M: Message>(
-        &self,
-        topic: &str,
-        qos: Qos,
-    ) -> Result<Publisher<M>, RosError> {
-        let profile = qos_profile(qos);
-        let (resolved, t) = self.topic::<M>(topic, &profile)?;
-        let publisher = self
-            .lock()
-            .create_publisher::<M>(&t, Some(profile))
-            .map_err(|e| err(&format!("advertise {resolved}"), e))?;
-        Ok(Publisher {
-            inner: PublisherInner::Ros2(Box::new(Ros2Publisher {
-                publisher,
-                node: self.node.clone(),
-            })),
-            topic: resolved,
-        })
-    }
-
-    pub(crate) fn subscribe<M: Message>(
-        &self,
-        topic: &str,
-        qos: Qos,
-    ) -> Result<Subscription<M>, RosError> {
-        self.subscribe_with(topic, qos, None)
     }
 
     /// Subscribes; `on_msg` sees each message on the receive thread before it is queued.
@@ -406,25 +376,44 @@ impl Ros2Node {
                 })
             })
             .map_err(|e| err("spawn receive thread", e))?;
-        Ok(Subscription {
-            queue,
-            topic: resolved,
-            _handle: SubscriptionHandle::Ros2(Ros2SubscriptionHandle { _stop: stop_tx }),
-        })
+        let handle = Ros2SubscriptionHandle { _stop: stop_tx };
+        Ok(Subscription::new(resolved, queue, Box::new(handle)))
+    }
+}
+
+impl Middleware for Ros2Node {
+    fn name(&self) -> String {
+        self.fq_name.clone()
     }
 
-    pub(crate) fn param_value(&self, name: &str) -> Option<Value> {
-        self.lock().get_parameter(name).and_then(from_parameter)
+    fn publisher<M: Message>(&self, topic: &str, qos: Qos) -> Result<Publisher<M>, RosError> {
+        let profile = qos_profile(qos);
+        let (resolved, t) = self.topic::<M>(topic, &profile)?;
+        let publisher = self
+            .lock()
+            .create_publisher::<M>(&t, Some(profile))
+            .map_err(|e| err(&format!("advertise {resolved}"), e))?;
+        let raw = Ros2Publisher {
+            publisher,
+            node: self.node.clone(),
+        };
+        Ok(Publisher::new(resolved, Box::new(raw)))
     }
 
-    /// Registers the live group `prefix` with its current `value` and declares each of its
-    /// parameters that is not set yet, so that list/get show them; returns the group's index.
-    pub(crate) fn live(
+    fn subscribe<M: Message>(&self, topic: &str, qos: Qos) -> Result<Subscription<M>, RosError> {
+        self.subscribe_with(topic, qos, None)
+    }
+
+    fn param_value(&self, name: &str) -> Result<Option<Value>, RosError> {
+        Ok(self.lock().get_parameter(name).and_then(from_parameter))
+    }
+
+    fn live(
         &self,
         prefix: &str,
         value: Value,
         check: Check,
-    ) -> Result<(Arc<LiveRegistry>, usize), RosError> {
+    ) -> Result<Box<dyn LiveSource>, RosError> {
         let index = self.live.register(prefix, value.clone(), check);
         for (name, v) in leaves(prefix, &value) {
             let node = self.lock();
@@ -436,10 +425,10 @@ impl Ros2Node {
                     })?;
             }
         }
-        Ok((self.live.clone(), index))
+        Ok(registry_source(self.live.clone(), index))
     }
 
-    pub(crate) fn now(&self) -> Time {
+    fn now(&self) -> Time {
         if let Some(c) = &self.sim_clock {
             return *c.lock().unwrap_or_else(|e| e.into_inner());
         }
@@ -452,7 +441,7 @@ impl Ros2Node {
     }
 
     /// Whether `use_sim_time` is true (checked once at start for the clock source).
-    pub(crate) fn use_sim_time(&self) -> bool {
+    fn use_sim_time(&self) -> bool {
         matches!(
             self.lock().get_parameter("use_sim_time"),
             Some(ParameterValue::Boolean(true))
@@ -460,7 +449,7 @@ impl Ros2Node {
     }
 
     /// Console line in rcl's format, then /rosout (rcl_interfaces/Log).
-    pub(crate) fn log(&self, level: LogLevel, msg: &str, loc: &Location) {
+    fn log(&self, level: LogLevel, msg: &str, loc: &Location) {
         if level < self.min_level {
             return;
         }
@@ -485,11 +474,11 @@ impl Ros2Node {
         );
     }
 
-    pub(crate) fn ok(&self) -> bool {
+    fn ok(&self) -> bool {
         !self.shutdown.load(Ordering::SeqCst)
     }
 
-    pub(crate) fn shutdown(&self) {
+    fn shutdown(&self) {
         self.shutdown.store(true, Ordering::SeqCst);
     }
 }

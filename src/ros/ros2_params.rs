@@ -19,7 +19,7 @@
 //! clients then fall back to "a reader on rq/ and a writer on rr/ are matched"
 //! (`check_for_service_reader_writer` in rmw_node.cpp), which ours are.
 
-use super::RosError;
+use super::error::RosError;
 use futures::StreamExt;
 use ros2_client::dds::rustdds::GUID;
 use ros2_client::dds::{Context, Node, Server, ServiceMapping};

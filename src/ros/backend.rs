@@ -1,0 +1,105 @@
+//! What a middleware must offer a node: the one trait both backends (rosrust in `ros1.rs`,
+//! ros2-client in `ros2.rs`) implement, and the settings it takes (QoS, log levels).
+
+use super::error::RosError;
+use super::handles::{Publisher, Subscription};
+use super::live::{Check, LiveSource};
+use super::msg::builtin_interfaces::Time;
+use super::msg::Message;
+use serde_json::Value;
+use std::panic::Location;
+
+/// Quality of service, reduced to what both middlewares express.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Qos {
+    /// Messages kept per publisher/subscription (ROS 1 queue_size, ROS 2 keep-last depth).
+    pub depth: usize,
+    /// ROS 2 reliable (true) or best effort. ROS 1 (TCPROS) is always reliable.
+    pub reliable: bool,
+    /// Late subscribers get the last message: ROS 1 latching, ROS 2 transient-local.
+    pub latched: bool,
+}
+
+impl Default for Qos {
+    /// The ROS 2 default profile: reliable, keep last 10, volatile.
+    fn default() -> Self {
+        Qos {
+            depth: 10,
+            reliable: true,
+            latched: false,
+        }
+    }
+}
+
+impl Qos {
+    /// Sensor streams: best effort, keep last 5 (ROS 2's sensor-data profile).
+    pub fn sensor_data() -> Self {
+        Qos {
+            depth: 5,
+            reliable: false,
+            latched: false,
+        }
+    }
+
+    /// Reliable and latched, depth 1: state that late joiners need (maps, status).
+    pub fn latched() -> Self {
+        Qos {
+            depth: 1,
+            reliable: true,
+            latched: true,
+        }
+    }
+
+    /// This profile with another depth.
+    pub fn with_depth(self, depth: usize) -> Self {
+        Qos {
+            depth: depth.max(1),
+            ..self
+        }
+    }
+}
+
+/// Severity of a log message; each maps to the level of the same name on both middlewares.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum LogLevel {
+    /// Debugging detail.
+    Debug,
+    /// Normal operation.
+    Info,
+    /// Something unexpected that the node handled.
+    Warn,
+    /// Something failed; the node keeps running.
+    Error,
+    /// The node cannot go on.
+    Fatal,
+}
+
+/// One middleware's node. [`super::Node`] forwards each of its calls to the backend chosen
+/// at start; names and semantics are those of the `Node` method of the same name.
+pub(crate) trait Middleware: Send + Sync {
+    /// The fully qualified node name.
+    fn name(&self) -> String;
+    /// Advertises `topic`.
+    fn publisher<M: Message>(&self, topic: &str, qos: Qos) -> Result<Publisher<M>, RosError>;
+    /// Subscribes to `topic`.
+    fn subscribe<M: Message>(&self, topic: &str, qos: Qos) -> Result<Subscription<M>, RosError>;
+    /// The private parameter `name` as JSON, None when unset.
+    fn param_value(&self, name: &str) -> Result<Option<Value>, RosError>;
+    /// Makes the group `prefix` (now `value`, judged by `check`) settable while running.
+    fn live(
+        &self,
+        prefix: &str,
+        value: Value,
+        check: Check,
+    ) -> Result<Box<dyn LiveSource>, RosError>;
+    /// The current ROS time (simulated or wall clock).
+    fn now(&self) -> Time;
+    /// Whether ROS time is simulated.
+    fn use_sim_time(&self) -> bool;
+    /// Logs to the console and /rosout with the caller's location.
+    fn log(&self, level: LogLevel, msg: &str, loc: &Location);
+    /// False once shutdown was asked for.
+    fn ok(&self) -> bool;
+    /// Asks the node to stop.
+    fn shutdown(&self);
+}
