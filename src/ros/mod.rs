@@ -8,25 +8,29 @@
 //! - [`Node`]: publishers, subscriptions, parameters, time and logging on either middleware
 //!   (`node.rs`, over the `Middleware` trait of `backend.rs` that `ros1.rs` and `ros2.rs`
 //!   implement); [`LiveParams`]: parameters applied while the node runs.
+//! - [`runner`]: the one lifecycle every node follows ([`NodeTask`]) and the loop that runs
+//!   it; [`diagnostics`]: /diagnostics statuses and the counters of dropped input.
 //! - [`args`]: choosing the middleware and reading ROS 2 `--ros-args`.
 
-mod app;
 pub mod args;
 mod backend;
 pub mod convert;
+pub mod diagnostics;
 mod error;
 mod handles;
 mod live;
 pub mod msg;
 pub mod nav;
 mod node;
+pub mod nodes;
 mod ros1;
 mod ros2;
 mod ros2_params;
+pub mod runner;
 
-pub use app::{run_node, NodeFailure};
 pub use args::{strip_ros_args, Backend};
 pub use backend::{LogLevel, Qos};
+pub use diagnostics::{Dropped, Level, StatusBuilder};
 pub use error::RosError;
 pub use handles::{Publisher, Subscription};
 pub use live::LiveParams;
@@ -35,3 +39,4 @@ pub use node::Node;
 /// The ROS 2 context (DDS participant) nodes use, for tools that talk DDS directly (the bag
 /// recorder): ROS_DOMAIN_ID and ROS_LOCALHOST_ONLY apply.
 pub(crate) use ros2::context as ros2_context;
+pub use runner::{Context, NodeFailure, NodeTask};

@@ -19,8 +19,9 @@
 //! ```
 
 use super::convert::header;
+use super::diagnostics::{self, Level, StatusBuilder};
 use super::msg::builtin_interfaces::Time;
-use super::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
+use super::msg::diagnostic_msgs::DiagnosticArray;
 use super::msg::radae_nav::{
     BumpEvent, EpisodeResult, MoveCommand, MoveLabels, MoveStatus, NavAction,
 };
@@ -245,29 +246,21 @@ pub fn episode_result(
 /// The /diagnostics message of `truth`, in a status named `<node>: ground truth` (what
 /// `sim_node` publishes at 1 Hz).
 pub fn ground_truth_diagnostics(node: &str, stamp: Time, truth: &GroundTruth) -> DiagnosticArray {
-    let kv = |key: &str, value: String| KeyValue {
-        key: key.to_string(),
-        value,
-    };
     let p = truth.pose;
-    DiagnosticArray {
-        header: header(stamp, ""),
-        status: vec![DiagnosticStatus {
-            level: DiagnosticStatus::OK,
-            name: format!("{node}: ground truth"),
-            message: format!("{} contacts", truth.contacts),
-            hardware_id: "simulator".into(),
-            values: vec![
-                kv("contacts", truth.contacts.to_string()),
-                kv("in_contact", truth.in_contact.to_string()),
-                kv("clearance", format!("{:.4}", truth.clearance)),
-                kv("x", format!("{:.4}", p.x)),
-                kv("y", format!("{:.4}", p.y)),
-                kv("theta", format!("{:.4}", p.theta)),
-                kv("sim_time", format!("{:.3}", truth.sim_time)),
-            ],
-        }],
-    }
+    let status = StatusBuilder::new(
+        format!("{node}: ground truth"),
+        Level::Ok,
+        format!("{} contacts", truth.contacts),
+    )
+    .hardware_id("simulator")
+    .with("contacts", truth.contacts)
+    .with("in_contact", truth.in_contact)
+    .with("clearance", format!("{:.4}", truth.clearance))
+    .with("x", format!("{:.4}", p.x))
+    .with("y", format!("{:.4}", p.y))
+    .with("theta", format!("{:.4}", p.theta))
+    .with("sim_time", format!("{:.3}", truth.sim_time));
+    diagnostics::array(stamp, vec![status.build()])
 }
 
 #[cfg(test)]

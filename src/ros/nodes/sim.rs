@@ -1,0 +1,237 @@
+//! sim_node's task: the embedded simulator ([`crate::sim::Simulator`]) standing in for the
+//! robot, its camera and its Hokuyo. Topics and parameters are listed in the binary's
+//! documentation (`src/bin/sim_node.rs`).
+
+use crate::geometry::{Pose2D, Twist};
+use crate::ros::backend::Qos;
+use crate::ros::convert;
+use crate::ros::error::RosError;
+use crate::ros::handles::{Publisher, Subscription};
+use crate::ros::msg::builtin_interfaces::Time;
+use crate::ros::msg::{geometry_msgs, nav_msgs, rosgraph_msgs, sensor_msgs, tf2_msgs};
+use crate::ros::nav as navmsg;
+use crate::ros::node::Node;
+use crate::ros::runner::{Context, NodeFailure, NodeTask};
+use crate::sim::Simulator;
+use std::time::{Duration, Instant};
+
+/// The node's parameters.
+struct Settings {
+    world: String,
+    start: usize,
+    seed: u64,
+    rate: f64,
+    camera_rate: f64,
+    width: u32,
+    height: u32,
+    encoding: String,
+    sim_speed: f64,
+    publish_clock: bool,
+    lockstep: bool,
+    lockstep_timeout: f64,
+}
+
+impl Settings {
+    fn read(node: &Node) -> Result<Self, NodeFailure> {
+        let s = Settings {
+            world: node.param_or("world", "indoor".to_string())?,
+            start: node.param_or("start", 0)?,
+            seed: node.param_or("seed", 1)?,
+            rate: node.param_or("rate", 40.0)?,
+            camera_rate: node.param_or("camera_rate", 10.0)?,
+            width: node.param_or("image_width", 640)?,
+            height: node.param_or("image_height", 480)?,
+            encoding: node.param_or("encoding", "rgb8".to_string())?,
+            sim_speed: node.param_or("sim_speed", 1.0)?,
+            publish_clock: node.param_or("publish_clock", true)?,
+            lockstep: node.param_or("lockstep", false)?,
+            lockstep_timeout: node.param_or("lockstep_timeout", 0.5)?,
+        };
+        let (rate, camera_rate, sim_speed) = (s.rate, s.camera_rate, s.sim_speed);
+        if !(rate > 0.0 && camera_rate > 0.0 && sim_speed > 0.0) {
+            return Err(NodeFailure::Config(format!(
+                "rate {rate}, camera_rate {camera_rate} and sim_speed {sim_speed} must be positive"
+            )));
+        }
+        if s.encoding != "rgb8" && s.encoding != "bgr8" {
+            return Err(NodeFailure::Config(format!(
+                "encoding `{}`: rgb8 or bgr8",
+                s.encoding
+            )));
+        }
+        Ok(s)
+    }
+}
+
+/// The node's topics.
+struct Io {
+    cmds: Subscription<geometry_msgs::Twist>,
+    scan: Publisher<sensor_msgs::LaserScan>,
+    odom: Publisher<nav_msgs::Odometry>,
+    tf: Publisher<tf2_msgs::TFMessage>,
+    tf_static: Publisher<tf2_msgs::TFMessage>,
+    image: Publisher<sensor_msgs::Image>,
+    info: Publisher<sensor_msgs::CameraInfo>,
+    clock: Option<Publisher<rosgraph_msgs::Clock>>,
+}
+
+impl Io {
+    fn new(node: &Node, publish_clock: bool) -> Result<Self, RosError> {
+        Ok(Io {
+            cmds: node.subscribe("cmd_vel", Qos::default())?,
+            scan: node.publisher("scan", Qos::sensor_data())?,
+            odom: node.publisher("odom", Qos::sensor_data())?,
+            tf: node.publisher("/tf", Qos::default())?,
+            tf_static: node.publisher("/tf_static", Qos::latched())?,
+            image: node.publisher("camera/image_raw", Qos::sensor_data())?,
+            info: node.publisher("camera/camera_info", Qos::sensor_data())?,
+            clock: match publish_clock {
+                true => Some(node.publisher("/clock", Qos::default())?),
+                false => None,
+            },
+        })
+    }
+}
+
+/// The simulator as a node: [`NodeTask`] for sim_node.
+pub struct SimNode {
+    s: Settings,
+    io: Io,
+    sim: Simulator,
+    dt: f64,
+    camera_every: u64,
+    hfov: f64,
+    cmd: Twist,
+    cmd_stamp: Option<f64>,
+    step: u64,
+    wall0: Instant,
+    sim0: f64,
+}
+
+impl NodeTask for SimNode {
+    fn new(node: &Node) -> Result<Self, NodeFailure> {
+        let s = Settings::read(node)?;
+        let sim = Simulator::load(&s.world, s.start, s.seed)
+            .map_err(|e| NodeFailure::Config(format!("world `{}`: {e}", s.world)))?;
+        let io = Io::new(node, s.publish_clock)?;
+        Ok(SimNode {
+            dt: 1.0 / s.rate,
+            camera_every: (s.rate / s.camera_rate).round().max(1.0) as u64,
+            hfov: sim.config().camera.hfov_deg.to_radians(),
+            s,
+            io,
+            cmd: Twist::ZERO,
+            cmd_stamp: None,
+            step: 0,
+            wall0: Instant::now(),
+            sim0: sim.time(),
+            sim,
+        })
+    }
+
+    fn start(&mut self, cx: &mut Context) -> Result<(), NodeFailure> {
+        let stamp0 = Time::from_secs(self.sim.time());
+        // The mounts relative to the base, not the laser's pose in the world.
+        let laser = Pose2D::new(self.sim.config().laser.mount_x, 0.0, 0.0);
+        let camera_mount = Pose2D::new(self.sim.config().camera.mount_x, 0.0, 0.0);
+        self.io.tf_static.publish(tf2_msgs::TFMessage {
+            transforms: vec![
+                convert::transform(stamp0, "base_link", "laser", &laser),
+                convert::transform(stamp0, "base_link", "camera", &camera_mount),
+            ],
+        })?;
+        let s = &self.s;
+        cx.node.info(format!(
+            "sim_node: world `{}` start {} seed {}, {} Hz, camera {}x{} {} at {} Hz, sim speed \
+             {}{}",
+            s.world,
+            s.start,
+            s.seed,
+            s.rate,
+            s.width,
+            s.height,
+            s.encoding,
+            s.camera_rate,
+            s.sim_speed,
+            if s.lockstep { ", lockstep" } else { "" }
+        ));
+        self.wall0 = Instant::now();
+        // One step first: a zero stamp means "now" to ROS 1 publishers, not sim time 0.
+        self.sim.step(Twist::ZERO, self.dt);
+        self.publish(cx)?;
+        Ok(())
+    }
+
+    fn tick(&mut self, cx: &mut Context) -> Result<(), NodeFailure> {
+        // The command answering the last scan (lockstep), or the newest one.
+        let mut got = false;
+        if self.s.lockstep {
+            let timeout = Duration::from_secs_f64(self.s.lockstep_timeout);
+            if let Some(c) = self.io.cmds.recv_timeout(timeout) {
+                self.cmd = convert::twist_from_msg(&c);
+                got = true;
+            }
+        }
+        for c in self.io.cmds.drain() {
+            self.cmd = convert::twist_from_msg(&c);
+            got = true;
+        }
+        if got {
+            self.cmd_stamp = Some(self.sim.time());
+        }
+        // A robot base stops when its commands stop (as real drivers do): 0.5 s.
+        if self.cmd_stamp.is_none_or(|t| self.sim.time() - t > 0.5) {
+            self.cmd = Twist::ZERO;
+        }
+        self.sim.step(self.cmd, self.dt);
+        self.step += 1;
+        self.publish(cx)?;
+        // Real-time pacing, scaled by sim_speed.
+        let ahead = (self.sim.time() - self.sim0) / self.s.sim_speed;
+        let due = self.wall0 + Duration::from_secs_f64(ahead);
+        let now = Instant::now();
+        if due > now {
+            std::thread::sleep(due - now);
+        }
+        Ok(())
+    }
+}
+
+impl SimNode {
+    /// Publishes the state after a step: clock, odometry, tf, the camera at its rate, the
+    /// ground truth once a simulated second, and the scan last.
+    fn publish(&mut self, cx: &Context) -> Result<(), RosError> {
+        let (sim, io, s) = (&mut self.sim, &self.io, &self.s);
+        let now = Time::from_secs(sim.time());
+        if let Some(c) = &io.clock {
+            c.publish(rosgraph_msgs::Clock { clock: now })?;
+        }
+        let odom = sim.odometry();
+        io.odom
+            .publish(convert::odometry_to_msg(&odom, "odom", "base_link"))?;
+        io.tf.publish(tf2_msgs::TFMessage {
+            transforms: vec![convert::transform(now, "odom", "base_link", &odom.pose)],
+        })?;
+        if self.step % self.camera_every == 0 {
+            let frame = sim.render_rgb(s.width as usize, s.height as usize);
+            let mut msg = convert::image_to_msg(&frame, "camera");
+            if s.encoding == "bgr8" {
+                for px in msg.data.chunks_exact_mut(3) {
+                    px.swap(0, 2);
+                }
+                msg.encoding = "bgr8".into();
+            }
+            io.image.publish(msg)?;
+            let info = convert::camera_info(now, "camera", s.width, s.height, self.hfov);
+            io.info.publish(info)?;
+        }
+        if self.step % (s.rate as u64).max(1) == 0 {
+            let truth = sim.ground_truth();
+            let name = cx.node.name();
+            cx.publish_diagnostics(navmsg::ground_truth_diagnostics(&name, now, &truth))?;
+        }
+        // The scan last: a lockstep safety node answers it with the next command.
+        io.scan
+            .publish(convert::laser_scan_to_msg(&sim.laser_scan(), "laser"))
+    }
+}
