@@ -9,7 +9,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 /// radae_node's stderr when started with `params` (`name:=value`); panics unless it exits
-/// with a failure.
+/// with the bad-parameter code, 2.
 fn refused(ns: &Netns, params: &[&str]) -> String {
     let mut cmd: Command = ns.command(env!("CARGO_BIN_EXE_radae_node"));
     cmd.env("ROS_VERSION", "2")
@@ -24,7 +24,7 @@ fn refused(ns: &Netns, params: &[&str]) -> String {
         .wait_output(Duration::from_secs(60))
         .unwrap_or_else(|| panic!("radae_node with {params:?} did not exit"));
     let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(!out.status.success(), "{params:?} accepted: {err}");
+    assert_eq!(out.status.code(), Some(2), "{params:?}: {err}");
     assert!(!err.contains("panicked"), "{params:?}: {err}");
     err
 }
