@@ -399,11 +399,12 @@ fn write_settings(s: &mut String, res: &Results) {
     for (m, p) in &res.learners {
         let _ = writeln!(
             s,
-            "  {m}: learning rate {}, lambda {:.3e}, denoise steps {}, V2 {}, iterations {}, pool {} x B_{}, fine-tune {}",
+            "  {m}: learning rate {}, lambda {:.3e}, denoise steps {}, V2 {}, size cost {}, iterations {}, pool {} x B_{}, fine-tune {}",
             p.learning_rate,
             p.lambda,
             p.denoise_steps,
             p.controller.v2,
+            p.controller.size_cost,
             p.iterations,
             p.pool_batches,
             p.pool_source.name(),
