@@ -9,6 +9,20 @@ use rand::RngCore;
 use rand_distr::{Distribution, Normal};
 
 impl Simulator {
+    /// The laser's beams from its current pose, cut at `max_range`.
+    fn beams(&self, max_range: f64) -> laser::Beams<'_> {
+        let lc = &self.cfg.laser;
+        let lp = self.laser_pose();
+        laser::Beams {
+            origin: V2::new(lp.x, lp.y),
+            heading: lp.theta,
+            angle_min: lc.angle_min,
+            inc: lc.angle_increment(),
+            table: &self.beam_table,
+            max_range,
+        }
+    }
+
     /// The laser's pose in the world frame.
     pub fn laser_pose(&self) -> Pose2D {
         let (x, y) = self.pose.transform_point(self.cfg.laser.mount_x, 0.0);
@@ -18,17 +32,8 @@ impl Simulator {
     /// One laser scan at the current pose and sim time, with noise.
     pub fn laser_scan(&mut self) -> LaserScan {
         let lc = &self.cfg.laser;
-        let lp = self.laser_pose();
         let mut ranges = std::mem::take(&mut self.ranges);
-        let beams = laser::Beams {
-            origin: V2::new(lp.x, lp.y),
-            heading: lp.theta,
-            angle_min: lc.angle_min,
-            inc: lc.angle_increment(),
-            table: &self.beam_table,
-            max_range: lc.range_max,
-        };
-        laser::cast(&self.world, &beams, &mut ranges);
+        laser::cast(&self.world, &self.beams(lc.range_max), &mut ranges);
         let normal =
             (lc.noise_sigma > 0.0).then(|| Normal::new(0.0, lc.noise_sigma).expect("sigma > 0"));
         let out: Vec<f32> = ranges
@@ -68,18 +73,8 @@ impl Simulator {
     /// Exact ranges (no noise, `inf` where nothing is hit, no range limits) of the
     /// laser's beams from the current pose: ground truth for tests and checks.
     pub fn laser_ranges_exact(&self) -> Vec<f64> {
-        let lc = &self.cfg.laser;
-        let lp = self.laser_pose();
         let mut ranges = Vec::new();
-        let beams = laser::Beams {
-            origin: V2::new(lp.x, lp.y),
-            heading: lp.theta,
-            angle_min: lc.angle_min,
-            inc: lc.angle_increment(),
-            table: &self.beam_table,
-            max_range: f64::INFINITY,
-        };
-        laser::cast(&self.world, &beams, &mut ranges);
+        laser::cast(&self.world, &self.beams(f64::INFINITY), &mut ranges);
         ranges
     }
 
