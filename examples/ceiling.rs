@@ -144,7 +144,7 @@ impl Net {
         Net {
             hidden: Some(Dense::new(INPUT_DIM, HIDDEN, rng)),
             heads: Dense::new(HIDDEN, NUM_ACTIONS, rng),
-            rate: MLP_RATE,
+            rate: env("CEIL_MLP_RATE").unwrap_or(MLP_RATE),
         }
     }
 
@@ -225,11 +225,49 @@ fn fit(
         .flat_map(|i| (0..train[i].images.len()).map(move |j| (i, j)))
         .collect();
     let mut last = ([f64::NAN; NUM_ACTIONS], f64::NAN);
-    for epoch in 1..=EPOCHS {
+    // CEIL_MLP_EPOCHS, CEIL_MLP_BATCH, CEIL_MLP_ORDERED (no shuffle: the run's own order,
+    // as an online learner meets it): how much of the gap is the online single pass.
+    let epochs = env("CEIL_MLP_EPOCHS").unwrap_or(EPOCHS);
+    let batch = env("CEIL_MLP_BATCH").unwrap_or(BATCH);
+    let ordered = std::env::var("CEIL_MLP_ORDERED").is_ok();
+    if let Some(k) = env::<usize>("CEIL_MLP_ONLINE") {
+        // Online with replay: the run's images in order, 20 at a time (an episode), each
+        // chunk trained once, then `k` steps on `batch` images drawn uniformly from
+        // everything seen so far.
         let t = Instant::now();
-        order.shuffle(rng);
+        let step = |net: &mut Net, b: &[(usize, usize)]| {
+            let imgs: Vec<&Observation> = b.iter().map(|&(i, j)| &train[i].images[j]).collect();
+            let tg = DMatrix::from_fn(NUM_ACTIONS, b.len(), |kk, c| {
+                train[b[c].0].free[kk] as u8 as f32
+            });
+            net.train(&centred(mean, &imgs), &tg);
+        };
+        let fresh = std::env::var("CEIL_MLP_NOFRESH").is_err();
+        for end in (20..=order.len()).step_by(20) {
+            if fresh {
+                step(net, &order[end - 20..end]);
+            }
+            for _ in 0..k {
+                let b: Vec<(usize, usize)> = (0..batch)
+                    .map(|_| order[rng.random_range(0..end)])
+                    .collect();
+                step(net, &b);
+            }
+        }
+        last = evaluate(net, mean, test);
+        eprintln!(
+            "  {name} online, {k} replay steps of {batch} per 20 images: held-out AUC L/S/R {:.3}/{:.3}/{:.3} mean {:.3} ({:.1} s)",
+            last.0[0], last.0[1], last.0[2], last.1, t.elapsed().as_secs_f64()
+        );
+        return last;
+    }
+    for epoch in 1..=epochs {
+        let t = Instant::now();
+        if !ordered {
+            order.shuffle(rng);
+        }
         let mut loss = 0.0;
-        for b in order.chunks(BATCH) {
+        for b in order.chunks(batch) {
             let imgs: Vec<&Observation> = b.iter().map(|&(i, j)| &train[i].images[j]).collect();
             let t = DMatrix::from_fn(NUM_ACTIONS, b.len(), |k, c| {
                 train[b[c].0].free[k] as u8 as f32
@@ -238,7 +276,7 @@ fn fit(
         }
         last = evaluate(net, mean, test);
         eprintln!(
-            "  {name} epoch {epoch}/{EPOCHS}: loss {:.3}, held-out AUC L/S/R {:.3}/{:.3}/{:.3} mean {:.3} ({:.1} s)",
+            "  {name} epoch {epoch}/{epochs}: loss {:.3}, held-out AUC L/S/R {:.3}/{:.3}/{:.3} mean {:.3} ({:.1} s)",
             loss / order.len() as f32,
             last.0[0],
             last.0[1],
@@ -306,7 +344,8 @@ fn env<T: std::str::FromStr>(name: &str) -> Option<T> {
 /// Trains `dense`'s learner online on the bag's decisions in their order, as the run's
 /// learner did but without its feedback on where to drive, then `CEIL_EPOCHS - 1` more
 /// passes; scores it after each pass. Knobs: CEIL_KIND (radae, sdae), CEIL_LAYERS,
-/// CEIL_LR, CEIL_LAMBDA, CEIL_ITER, CEIL_POOL, CEIL_EPOCHS.
+/// CEIL_LR, CEIL_LAMBDA, CEIL_ITER, CEIL_POOL, CEIL_FT, CEIL_REPLAY, CEIL_REPLAY_IMAGES,
+/// CEIL_REPLAY_RATE, CEIL_EPOCHS.
 fn learner_on(bag: &[Pose], test: &[Pose]) {
     let kind = match std::env::var("CEIL_KIND").as_deref() {
         Ok("sdae") => ModelKind::Sdae,
@@ -326,6 +365,15 @@ fn learner_on(bag: &[Pose], test: &[Pose]) {
     }
     if let Some(i) = env("CEIL_FT") {
         p.finetune_batches = i;
+    }
+    if let Some(i) = env("CEIL_REPLAY") {
+        p.replay_steps = i;
+    }
+    if let Some(i) = env("CEIL_REPLAY_IMAGES") {
+        p.replay_images = i;
+    }
+    if let Some(r) = env("CEIL_REPLAY_RATE") {
+        p.replay_rate = Some(r);
     }
     let mut m = Model::new(p.with_seed(1).validate().expect("settings"));
     let world = radae_nav::sim::World::builtin("indoor").expect("indoor");

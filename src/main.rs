@@ -261,6 +261,13 @@ struct ExperimentArgs {
     /// Batches of fine-tuning after Increment or Merge.
     #[arg(long)]
     finetune_batches: Option<usize>,
+    /// Replay steps per episode on minibatches of single images drawn from B_r (0 in the
+    /// paper).
+    #[arg(long)]
+    replay_steps: Option<usize>,
+    /// Learning rate of the replay steps (default: the learning rate).
+    #[arg(long)]
+    replay_rate: Option<f32>,
     /// Bumps in a row after which the robot turns 180 degrees in place before deciding
     /// again (not in the paper; 0: never, retry for ever as Algorithm 1 would). Default 3.
     #[arg(long)]
@@ -333,6 +340,8 @@ fn experiment(a: ExperimentArgs) -> Result<(), String> {
                 .transpose()
                 .map_err(|e| format!("--pool-source: {e}"))?,
             finetune_batches: a.finetune_batches,
+            replay_steps: a.replay_steps,
+            replay_rate: a.replay_rate,
         },
     };
     let res = radae_nav::experiment::run(&cfg, &a.out, !a.quiet)?;

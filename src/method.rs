@@ -154,6 +154,10 @@ pub struct Tuning {
     pub pool_source: Option<PoolSource>,
     /// Batches of fine-tuning after Increment or Merge ([`LearnerConfig::finetune_batches`]).
     pub finetune_batches: Option<usize>,
+    /// Replay steps per episode ([`LearnerConfig::replay_steps`]).
+    pub replay_steps: Option<usize>,
+    /// Learning rate of the replay steps ([`LearnerConfig::replay_rate`]).
+    pub replay_rate: Option<f32>,
 }
 
 impl Tuning {
@@ -174,6 +178,12 @@ impl Tuning {
         }
         if let Some(v) = self.finetune_batches {
             p.finetune_batches = v;
+        }
+        if let Some(v) = self.replay_steps {
+            p.replay_steps = v;
+        }
+        if let Some(v) = self.replay_rate {
+            p.replay_rate = Some(v);
         }
         if p.kind == ModelKind::Lr {
             return;

@@ -399,7 +399,7 @@ fn write_settings(s: &mut String, res: &Results) {
     for (m, p) in &res.learners {
         let _ = writeln!(
             s,
-            "  {m}: learning rate {}, lambda {:.3e}, denoise steps {}, V2 {}, size cost {}, iterations {}, pool {} x B_{}, fine-tune {}",
+            "  {m}: learning rate {}, lambda {:.3e}, denoise steps {}, V2 {}, size cost {}, iterations {}, pool {} x B_{}, fine-tune {}, replay {} x {} images at {}",
             p.learning_rate,
             p.lambda,
             p.denoise_steps,
@@ -408,7 +408,10 @@ fn write_settings(s: &mut String, res: &Results) {
             p.iterations,
             p.pool_batches,
             p.pool_source.name(),
-            p.finetune_batches
+            p.finetune_batches,
+            p.replay_steps,
+            p.replay_images,
+            p.replay_rate.unwrap_or(p.learning_rate)
         );
     }
 }

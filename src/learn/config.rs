@@ -138,6 +138,20 @@ pub struct LearnerConfig {
     /// heads too little for a policy to form before eq. 5 settles on one move.
     #[serde(default = "one")]
     pub iterations: usize,
+    /// Replay steps after each episode's own batches (not in the paper: 0 there): combined
+    /// steps on minibatches of [`LearnerConfig::replay_images`] images drawn one by one from
+    /// B_r, each with its own labels ([`crate::learn::pools::ReplayPool::sample_images`]).
+    /// An episode's batches are consecutive frames of one move; SGD on them alone follows
+    /// the latest data, while i.i.d. minibatches approach the shuffled training a network
+    /// on this data needs (README, "Replay of single images").
+    #[serde(default)]
+    pub replay_steps: usize,
+    /// Images per replay minibatch.
+    #[serde(default = "default_replay_images")]
+    pub replay_images: usize,
+    /// Learning rate of the replay steps; `None`: [`LearnerConfig::learning_rate`].
+    #[serde(default)]
+    pub replay_rate: Option<f32>,
     /// Layer-wise denoising steps (masking noise at `corruption`, every hidden layer, bottom
     /// up) on each of the episode's own batches, beside the combined steps. The combined
     /// objective trains on clean input (see [`crate::learn::network::Network::combined_step`]),
@@ -177,6 +191,9 @@ impl LearnerConfig {
             pool_batches: 2,
             pool_source: PoolSource::FineTune,
             iterations: 5,
+            replay_steps: 0,
+            replay_images: default_replay_images(),
+            replay_rate: None,
             denoise_steps: 0,
             increment_batches: 2,
             increment_candidates: 4,
@@ -238,6 +255,11 @@ impl Validate for LearnerConfig {
                 return Err(NotNonNegative(name, v));
             }
         }
+        if let Some(v) = self.replay_rate {
+            if !v.is_finite() || v <= 0.0 {
+                return Err(NotPositive("replay_rate", v));
+            }
+        }
         if !(-1.0..=1.0).contains(&self.merge_similarity) || self.merge_similarity.is_nan() {
             return Err(NotCosine("merge_similarity", self.merge_similarity));
         }
@@ -253,6 +275,7 @@ impl Validate for LearnerConfig {
             ("batch_size", self.batch_size),
             ("tau", self.tau),
             ("iterations", self.iterations),
+            ("replay_images", self.replay_images),
         ] {
             if v == 0 {
                 return Err(ZeroSize(name));
@@ -288,6 +311,10 @@ impl Validate for LearnerConfig {
             .map_err(|e| Controller(e.to_string()))?;
         Ok(ValidLearnerConfig(self, controller))
     }
+}
+
+fn default_replay_images() -> usize {
+    32
 }
 
 fn default_merge_similarity() -> f32 {

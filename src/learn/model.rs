@@ -252,6 +252,29 @@ impl Model {
         }
     }
 
+    /// `replay_steps` combined steps, each on `replay_images` images drawn one by one from
+    /// B_r with their own labels ([`LearnerConfig::replay_steps`]).
+    fn replay(&mut self) {
+        let Some(pools) = &self.pools else { return };
+        let rate = self.cfg.replay_rate.unwrap_or(self.cfg.learning_rate);
+        for _ in 0..self.cfg.replay_steps {
+            let picks = pools
+                .b_r
+                .sample_images(self.cfg.replay_images, &mut self.rng);
+            if picks.is_empty() {
+                return;
+            }
+            let targets: Vec<_> = picks.iter().map(|(_, l)| l.targets()).collect();
+            self.net.combined_step_each(
+                &self.mean_f32,
+                picks.iter().map(|(img, _)| img.as_ref()),
+                &targets,
+                rate,
+                self.cfg.lambda,
+            );
+        }
+    }
+
     /// `denoise_steps` layer-wise denoising steps per hidden layer, bottom up, on each of
     /// `batches` (the episode's new data; [`LearnerConfig::denoise_steps`]).
     fn denoise(&mut self, batches: &[PoolBatch]) {
@@ -469,6 +492,7 @@ impl Learner for Model {
         if let Some(p) = &mut self.pools {
             p.push_episode(&batches, safe);
         }
+        self.replay();
         self.episodes += 1;
         self.tracker.observe(l_gen, l_disc);
         let adaptation = match self.cfg.kind {
@@ -533,6 +557,31 @@ mod tests {
                 )
             })
             .collect()
+    }
+
+    /// Replay steps change the training and stay reproducible; with none (the default,
+    /// the paper's) the replay rate is unused and the model is the default one.
+    #[test]
+    fn replay_steps_are_reproducible_and_off_by_default() {
+        let data = stream(2, 12);
+        let run = |steps| {
+            let mut p = LearnerConfig::radae(3);
+            p.replay_steps = steps;
+            p.replay_rate = Some(0.3);
+            let mut m = Model::new(p.with_seed(4).validate().unwrap());
+            for (a, i, s) in &data {
+                m.train(*a, i, *s);
+            }
+            m
+        };
+        let (a, b, c) = (run(2), run(2), run(0));
+        assert!(a == b);
+        assert!(a != c);
+        let mut d = Model::radae(3, 4).unwrap();
+        for (a, i, s) in &data {
+            d.train(*a, i, *s);
+        }
+        assert!(c.net == d.net && c.pools == d.pools && c.controllers == d.controllers);
     }
 
     /// Same seed and same calls: identical models and bit-identical predictions; another

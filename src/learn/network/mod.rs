@@ -48,4 +48,4 @@ mod tests;
 pub(crate) use types::init_weights;
 #[cfg(test)]
 pub(crate) use types::DenseGrads;
-pub use types::{DaeLayer, DaeStep, HeadTargets, Heads, Network, StepLoss};
+pub use types::{BatchTargets, DaeLayer, DaeStep, HeadTargets, Heads, Network, StepLoss};

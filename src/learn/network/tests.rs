@@ -381,3 +381,95 @@ fn masking_rate_is_the_corruption_level() {
     let zeros = xs.iter().filter(|&&x| x == 0.0).count() as f64 / 1e5;
     assert!((zeros - 0.15).abs() < 0.005, "{zeros}");
 }
+
+/// Per-image targets (a replay minibatch): the objective is each labelled (image, head)
+/// pair's cross-entropy over the batch size, checked against finite differences through
+/// two layers; a head no image labels is left alone; and targets that are the same for
+/// every image give the uniform step bit for bit.
+#[test]
+fn gradient_check_per_image_targets() {
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    let mut net = Network::new(12, &[6, 4], &mut rng);
+    randomise(&mut net, &mut rng);
+    let (c, u) = rand_batch(12, 3, &mut rng);
+    let lambda = 0.2f32;
+    let each: Vec<HeadTargets> = vec![
+        [Some(1.0), None, None],
+        [Some(0.0), Some(1.0), None],
+        [None, Some(0.0), None],
+    ];
+    // The loss by hand: per-head probabilities from a uniform forward pass.
+    net.load_raw(&c, &u);
+    net.forward_loss(&[Some(0.5); NUM_ACTIONS], true, lambda);
+    let p: Vec<f32> = net.ws.head.clone();
+    let mut expect = 0.0f64;
+    for (i, t) in each.iter().enumerate() {
+        for (a, y) in t.iter().enumerate() {
+            if let Some(y) = y {
+                let p = p[a * 3 + i] as f64;
+                expect -= (*y as f64 * p.ln() + (1.0 - *y as f64) * (1.0 - p).ln()) / 3.0;
+            }
+        }
+    }
+    net.load_raw(&c, &u);
+    let s = net.forward_loss(each.as_slice(), true, lambda);
+    assert!(
+        (s.l_disc as f64 - expect).abs() < 1e-5,
+        "{} vs {expect}",
+        s.l_disc
+    );
+    net.backward(each.as_slice(), lambda, true);
+    let mut loss = |n: &mut Network| {
+        n.load_raw(&c, &u);
+        let s = n.forward_loss(each.as_slice(), true, lambda);
+        s.l_disc as f64 + lambda as f64 * s.l_gen as f64
+    };
+    let all: Vec<DenseGrads> = (0..2).map(|a| net.dense_grads(true, a)).collect();
+    for (a, (grads, dv, dc)) in all.into_iter().enumerate() {
+        check_param(
+            &mut net,
+            &mut |n| &mut n.heads_mut().v[(a, 2)],
+            dv[2],
+            &mut loss,
+            "v",
+        );
+        check_param(
+            &mut net,
+            &mut |n| &mut n.heads_mut().c[a],
+            dc,
+            &mut loss,
+            "c",
+        );
+        for l in 0..2 {
+            check_param(
+                &mut net,
+                &mut |n| &mut n.layers_mut()[l].w[(1, 3)],
+                grads[l].0[(1, 3)],
+                &mut loss,
+                "W",
+            );
+        }
+    }
+    // Head 2 is labelled by no image: a step leaves it alone.
+    let before = net.heads().clone();
+    net.load_raw(&c, &u);
+    net.forward_loss(each.as_slice(), true, lambda);
+    net.backward(each.as_slice(), lambda, true);
+    net.apply(each.as_slice(), 0.5, true);
+    assert_eq!(net.heads().v.row(2), before.v.row(2));
+    assert_eq!(net.heads().c[2], before.c[2]);
+    assert_ne!(net.heads().v.row(1), before.v.row(1));
+    // Same targets for every image: the uniform step, bit for bit.
+    let t: HeadTargets = [Some(1.0), None, Some(0.0)];
+    let (mut x, mut y) = (net.clone(), net.clone());
+    for (n, targets) in [
+        (&mut x, BatchTargets::Same(&t)),
+        (&mut y, BatchTargets::Each(&[t; 3])),
+    ] {
+        n.load_raw(&c, &u);
+        n.forward_loss(targets, true, lambda);
+        n.backward(targets, lambda, true);
+        n.apply(targets, 0.5, true);
+    }
+    assert!(x == y);
+}

@@ -4,7 +4,7 @@
 
 #[cfg(test)]
 use super::types::DenseGrads;
-use super::types::{HeadTargets, Network, StepLoss};
+use super::types::{BatchTargets, HeadTargets, Network, StepLoss};
 use crate::action::NUM_ACTIONS;
 use crate::learn::math::{ce_column, ce_logit, gemm, gemm_block, sigmoid, View};
 use crate::preprocess::Observation;
@@ -84,12 +84,13 @@ impl Network {
     /// and (if `gen`) the full-stack reconstruction, fused with the start of its backward
     /// pass (the bottom decoder's delta for weight `lambda`, and dG_1). Returns the losses
     /// against `targets`.
-    pub(crate) fn forward_loss(
+    pub(crate) fn forward_loss<'t>(
         &mut self,
-        targets: &HeadTargets,
+        targets: impl Into<BatchTargets<'t>>,
         gen: bool,
         lambda: f32,
     ) -> StepLoss {
+        let targets = targets.into();
         let j = self.layers.len();
         let b = self.ws.batch;
         let ws = &mut self.ws;
@@ -121,11 +122,13 @@ impl Network {
             let topm = if j == 0 { &ws.lo[0] } else { &ws.hi[j - 1] };
             let c0 = if j == 0 { 0 } else { b };
             ws.head.fill(0.0);
-            for (a, y) in targets.iter().enumerate() {
-                let Some(y) = *y else { continue };
+            for a in (0..NUM_ACTIONS).filter(|&a| targets.trains(a)) {
                 let c = self.heads.c[a];
                 let mut head_loss = 0.0;
                 for i in 0..b {
+                    // An image that does not label this head adds nothing (its error
+                    // stays 0 in `backward`).
+                    let Some(y) = targets.get(i, a) else { continue };
                     let col = &topm.as_slice()[(c0 + i) * hj..(c0 + i + 1) * hj];
                     let mut z = c;
                     for (k, &h) in col.iter().enumerate() {
@@ -194,16 +197,23 @@ impl Network {
     /// Backward pass after [`Network::forward_loss`] for L_disc + lambda L_gen: fills the
     /// deltas so that layer l's weight gradient is `hi[l] lo[l]^T` (or its first halves
     /// when `gen` is false).
-    pub(crate) fn backward(&mut self, targets: &HeadTargets, lambda: f32, gen: bool) {
+    pub(crate) fn backward<'t>(
+        &mut self,
+        targets: impl Into<BatchTargets<'t>>,
+        lambda: f32,
+        gen: bool,
+    ) {
+        let targets = targets.into();
         let j = self.layers.len();
         let b = self.ws.batch;
         let bf = b as f32;
         let ws = &mut self.ws;
-        for (a, y) in targets.iter().enumerate() {
-            if let Some(y) = *y {
-                for p in &mut ws.head[a * b..(a + 1) * b] {
-                    *p = (*p - y) / bf;
-                }
+        for a in 0..NUM_ACTIONS {
+            for (i, p) in ws.head[a * b..(a + 1) * b].iter_mut().enumerate() {
+                *p = match targets.get(i, a) {
+                    Some(y) => (*p - y) / bf,
+                    None => 0.0,
+                };
             }
         }
         if j == 0 {
@@ -240,11 +250,9 @@ impl Network {
             // The labelled heads, in order (no allocation in the step).
             let mut heads = [0usize; NUM_ACTIONS];
             let mut nl = 0;
-            for (k, t) in targets.iter().enumerate() {
-                if t.is_some() {
-                    heads[nl] = k;
-                    nl += 1;
-                }
+            for k in (0..NUM_ACTIONS).filter(|&k| targets.trains(k)) {
+                heads[nl] = k;
+                nl += 1;
             }
             let labelled = &heads[..nl];
             for i in 0..b {
@@ -277,7 +285,8 @@ impl Network {
     /// SGD update from the deltas of [`Network::backward`]: every layer, and every labelled
     /// head. With `gen`, each layer's gradient includes the decoder term and the decoder
     /// bias is updated.
-    pub(crate) fn apply(&mut self, targets: &HeadTargets, lr: f32, gen: bool) {
+    pub(crate) fn apply<'t>(&mut self, targets: impl Into<BatchTargets<'t>>, lr: f32, gen: bool) {
+        let targets = targets.into();
         let j = self.layers.len();
         let b = self.ws.batch;
         let ws = &self.ws;
@@ -299,7 +308,7 @@ impl Network {
             (&ws.hi[j - 1], b)
         };
         let hj = topm.nrows();
-        for action in (0..NUM_ACTIONS).filter(|&k| targets[k].is_some()) {
+        for action in (0..NUM_ACTIONS).filter(|&k| targets.trains(k)) {
             let mut dc = 0.0;
             for i in 0..b {
                 let e = ws.head[action * b + i];
@@ -327,6 +336,37 @@ impl Network {
         mean: &[f32],
         images: I,
         targets: &HeadTargets,
+        lr: f32,
+        lambda: f32,
+    ) -> StepLoss
+    where
+        I: ExactSizeIterator<Item = &'a Observation>,
+    {
+        self.step_on(mean, images, BatchTargets::Same(targets), lr, lambda)
+    }
+
+    /// [`Network::combined_step`] on a batch whose images carry their own targets
+    /// (`targets[i]` for image i): a replay minibatch drawn image by image from B_r.
+    pub fn combined_step_each<'a, I>(
+        &mut self,
+        mean: &[f32],
+        images: I,
+        targets: &[HeadTargets],
+        lr: f32,
+        lambda: f32,
+    ) -> StepLoss
+    where
+        I: ExactSizeIterator<Item = &'a Observation>,
+    {
+        assert_eq!(images.len(), targets.len(), "one target set per image");
+        self.step_on(mean, images, BatchTargets::Each(targets), lr, lambda)
+    }
+
+    fn step_on<'a, I>(
+        &mut self,
+        mean: &[f32],
+        images: I,
+        targets: BatchTargets<'_>,
         lr: f32,
         lambda: f32,
     ) -> StepLoss

@@ -68,6 +68,48 @@ pub struct Heads {
 /// batch (the move taken); dense self-supervision labels all three.
 pub type HeadTargets = [Option<f32>; NUM_ACTIONS];
 
+/// Targets of a whole batch: one [`HeadTargets`] for every image (a batch of one
+/// decision's images, as Algorithm 1 trains), or one per image (a replay minibatch drawn
+/// image by image from B_r, [`crate::learn::config::LearnerConfig::replay_steps`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BatchTargets<'a> {
+    /// The same targets for every image.
+    Same(&'a HeadTargets),
+    /// Image i's targets at index i.
+    Each(&'a [HeadTargets]),
+}
+
+impl<'a> From<&'a HeadTargets> for BatchTargets<'a> {
+    fn from(t: &'a HeadTargets) -> Self {
+        BatchTargets::Same(t)
+    }
+}
+
+impl<'a> From<&'a [HeadTargets]> for BatchTargets<'a> {
+    fn from(t: &'a [HeadTargets]) -> Self {
+        BatchTargets::Each(t)
+    }
+}
+
+impl BatchTargets<'_> {
+    /// Head `a`'s target for image `i` of the batch.
+    #[inline]
+    pub fn get(&self, i: usize, a: usize) -> Option<f32> {
+        match self {
+            BatchTargets::Same(t) => t[a],
+            BatchTargets::Each(t) => t[i][a],
+        }
+    }
+
+    /// Whether any image of the batch labels head `a` (the heads a step trains).
+    pub fn trains(&self, a: usize) -> bool {
+        match self {
+            BatchTargets::Same(t) => t[a].is_some(),
+            BatchTargets::Each(t) => t.iter().any(|t| t[a].is_some()),
+        }
+    }
+}
+
 /// The losses of one step, in the paper's units.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StepLoss {

@@ -3,8 +3,11 @@
 
 use super::batch::PoolBatch;
 use super::store::{batches_heap_bytes, BoundedBatches};
+use crate::learn::Labels;
+use crate::preprocess::Observation;
 use rand::Rng;
 use std::collections::HashSet;
+use std::sync::Arc;
 
 /// The paper's pool size tau, in batches (section 5: "tau = 10000").
 pub const PAPER_TAU: usize = 10_000;
@@ -67,6 +70,31 @@ impl ReplayPool {
     /// are counted in full; see [`Pools::memory_bytes`] for both pools together. O(images).
     pub fn memory_bytes(&self) -> usize {
         self.store.memory_bytes()
+    }
+
+    /// `n` images drawn one at a time with replacement, each with its batch's labels: a
+    /// batch chosen uniformly, then one of its images. Batches hold equally many images
+    /// but for a decision's last, so this is close to uniform over the images; unlike
+    /// [`ReplayPool::sample`], consecutive frames of one move rarely share a minibatch.
+    /// Empty when the pool is.
+    pub fn sample_images<R: Rng + ?Sized>(
+        &self,
+        n: usize,
+        rng: &mut R,
+    ) -> Vec<(&Arc<Observation>, Labels)> {
+        let batches = &self.store.batches;
+        if batches.is_empty() {
+            return Vec::new();
+        }
+        (0..n)
+            .filter_map(|_| {
+                let b = &batches[rng.random_range(0..batches.len())];
+                if b.images.is_empty() {
+                    return None;
+                }
+                Some((&b.images[rng.random_range(0..b.images.len())], b.labels))
+            })
+            .collect()
     }
 }
 

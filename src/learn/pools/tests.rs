@@ -416,3 +416,38 @@ fn decode_rejects_bad_fields() {
         })
     );
 }
+
+/// `sample_images` draws single images with their own batch's labels, from every batch
+/// (not whole batches), deterministically for a seeded generator; an empty pool gives none.
+#[test]
+fn sample_images_draws_single_images_with_their_labels() {
+    let mut b_r = ReplayPool::new(100);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    assert!(b_r.sample_images(8, &mut rng).is_empty());
+    // Batches of 5 images, ids 5t..5t+5; batch t is labelled by t's action and t % 2.
+    for t in 0..10 {
+        b_r.push(batch(5 * t, 5, t % 2 == 0));
+    }
+    let draw = |seed| {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        b_r.sample_images(400, &mut rng)
+            .into_iter()
+            .map(|(i, l)| (i.pixels()[0] as usize, l))
+            .collect::<Vec<_>>()
+    };
+    let picks = draw(9);
+    assert_eq!(picks.len(), 400);
+    assert_eq!(picks, draw(9));
+    assert_ne!(picks, draw(10));
+    for (id, l) in &picks {
+        let t = id / 5;
+        assert_eq!(
+            *l,
+            Labels::one(Action::ALL[(5 * t) % 3], t % 2 == 0),
+            "image {id}"
+        );
+    }
+    // Every one of the 50 images is drawn (400 draws: missing one has odds 50 e^-8).
+    let seen: HashSet<usize> = picks.iter().map(|(id, _)| *id).collect();
+    assert_eq!(seen.len(), 50);
+}
