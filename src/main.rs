@@ -268,6 +268,9 @@ struct ExperimentArgs {
     /// Learning rate of the replay steps (default: the learning rate).
     #[arg(long)]
     replay_rate: Option<f32>,
+    /// Images per replay minibatch (default 32).
+    #[arg(long)]
+    replay_images: Option<usize>,
     /// Bumps in a row after which the robot turns 180 degrees in place before deciding
     /// again (not in the paper; 0: never, retry for ever as Algorithm 1 would). Default 3.
     #[arg(long)]
@@ -342,6 +345,7 @@ fn experiment(a: ExperimentArgs) -> Result<(), String> {
             finetune_batches: a.finetune_batches,
             replay_steps: a.replay_steps,
             replay_rate: a.replay_rate,
+            replay_images: a.replay_images,
         },
     };
     let res = radae_nav::experiment::run(&cfg, &a.out, !a.quiet)?;

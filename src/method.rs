@@ -68,6 +68,8 @@ impl Method {
                     denoise_steps: Some(DENSE_DENOISE_STEPS),
                     v2: Some(DENSE_V2),
                     size_cost: Some(DENSE_SIZE_COST),
+                    replay_steps: Some(DENSE_REPLAY_STEPS),
+                    replay_rate: Some(DENSE_REPLAY_RATE),
                     ..Tuning::default()
                 }
             }
@@ -112,6 +114,15 @@ pub const DENSE_V2: f64 = 2.0;
 /// {0, 1, 2, 3, 4, 6} (README, "Training settings"), the value at which no layer reached the
 /// 160 cap in 5 seeds while L_NW stayed within the seeds' spread.
 pub const DENSE_SIZE_COST: f64 = 6.0;
+
+/// `dense`'s replay steps per episode (RA-DAE and SDAE; LR keeps no pool): minibatches of
+/// single images from B_r. From a grid of steps {2, 4, 6}, rates {0.5, 1.0}, iterations
+/// {1, 5} (README, "Replay of single images"): AUC 0.72 to 0.77, L_NW 16.9 to 13.8 %.
+pub const DENSE_REPLAY_STEPS: usize = 2;
+/// `dense`'s learning rate of the replay steps: a minibatch of 32 images drawn from the
+/// whole run averages its gradient over views far apart, so it takes a larger step than
+/// a batch of one move's 5 consecutive frames (0.05) without following the latest data.
+pub const DENSE_REPLAY_RATE: f32 = 0.5;
 
 impl fmt::Display for Method {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -158,6 +169,8 @@ pub struct Tuning {
     pub replay_steps: Option<usize>,
     /// Learning rate of the replay steps ([`LearnerConfig::replay_rate`]).
     pub replay_rate: Option<f32>,
+    /// Images per replay minibatch ([`LearnerConfig::replay_images`]).
+    pub replay_images: Option<usize>,
 }
 
 impl Tuning {
@@ -179,14 +192,18 @@ impl Tuning {
         if let Some(v) = self.finetune_batches {
             p.finetune_batches = v;
         }
+        if p.kind == ModelKind::Lr {
+            return;
+        }
+        // LR keeps no pool, so it has nothing to replay.
         if let Some(v) = self.replay_steps {
             p.replay_steps = v;
         }
         if let Some(v) = self.replay_rate {
             p.replay_rate = Some(v);
         }
-        if p.kind == ModelKind::Lr {
-            return;
+        if let Some(v) = self.replay_images {
+            p.replay_images = v;
         }
         if let Some(v) = self.lambda {
             p.lambda = v;
@@ -219,6 +236,15 @@ mod tests {
         assert_eq!(dense.controller.v2, DENSE_V2);
         assert_eq!(dense.controller.size_cost, DENSE_SIZE_COST);
         assert_eq!(paper.controller.size_cost, 0.0);
+        assert_eq!(
+            (dense.replay_steps, dense.replay_rate),
+            (DENSE_REPLAY_STEPS, Some(DENSE_REPLAY_RATE))
+        );
+        assert_eq!((paper.replay_steps, paper.replay_rate), (0, None));
+        let sdae = Method::Dense.learner_params(ModelKind::Sdae, 3, &Tuning::default());
+        assert_eq!(sdae.replay_steps, DENSE_REPLAY_STEPS);
+        let lr = Method::Dense.learner_params(ModelKind::Lr, 3, &Tuning::default());
+        assert_eq!(lr.replay_steps, 0);
         let nav = Method::Dense.nav();
         assert_eq!(
             (nav.supervision, nav.escape, nav.selection_mode),

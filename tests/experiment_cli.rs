@@ -318,6 +318,10 @@ fn presets_reach_results_json_and_repeat() {
     assert_eq!(radae[1]["denoise_steps"], 0);
     assert_eq!(radae[1]["controller"]["v2"], 2.0);
     assert_eq!(radae[1]["controller"]["size_cost"], 6.0);
+    assert_eq!(radae[1]["replay_steps"], 2);
+    assert_eq!(radae[1]["replay_images"], 32);
+    assert!((radae[1]["replay_rate"].as_f64().unwrap() - 0.5).abs() < 1e-6);
+    assert_eq!(learners[1][1]["replay_steps"], 0, "LR keeps no pool to replay");
     assert!((learners[1][1]["learning_rate"].as_f64().unwrap() - 0.001).abs() < 1e-9);
     let checked: u64 = dense["runs"]
         .as_array()
@@ -357,6 +361,12 @@ fn presets_reach_results_json_and_repeat() {
             "r",
             "--finetune-batches",
             "3",
+            "--replay-steps",
+            "1",
+            "--replay-rate",
+            "0.25",
+            "--replay-images",
+            "8",
         ],
     );
     let p = &o["learners"][0][1];
@@ -365,13 +375,19 @@ fn presets_reach_results_json_and_repeat() {
             &p["iterations"],
             &p["pool_batches"],
             &p["pool_source"],
-            &p["finetune_batches"]
+            &p["finetune_batches"],
+            &p["replay_steps"],
+            &p["replay_images"],
+            &p["replay_rate"]
         ),
         (
             &serde_json::json!(2),
             &serde_json::json!(7),
             &serde_json::json!("replay"),
-            &serde_json::json!(3)
+            &serde_json::json!(3),
+            &serde_json::json!(1),
+            &serde_json::json!(8),
+            &serde_json::json!(0.25)
         )
     );
     assert_eq!(o["nav"]["selection_mode"], "eq5");

@@ -7,7 +7,8 @@
 //!
 //! - `learner.rs` (re-exported here): [`Learner`], [`Labels`], [`TrainReport`],
 //!   [`Adaptation`].
-//! - [`config`]: hyperparameters, checked once ([`config::LearnerConfig::check`]).
+//! - [`config`]: hyperparameters, checked once ([`crate::checked::Validate`] on
+//!   [`config::LearnerConfig`]).
 //! - [`network`]: tied-weight sigmoid DAE layers and the K heads; L_gen, L_disc, the
 //!   combined objective, plain SGD; how mean subtraction meets cross-entropy.
 //! - [`adapt`]: Increment(Delta) and Merge(Delta) on a network whose layers change size.
