@@ -368,10 +368,18 @@ mod skinny {
         use std::arch::x86_64::*;
 
         /// Rows of C one pass of the column kernel keeps (in a stack buffer) while it
-        /// sweeps blocks of `KB` columns of A: each block (KB x 64 rows x 4 bytes = 16 KB)
-        /// is read from memory once and then from L1 by the other row tiles.
-        const PANEL: usize = 64;
-        const KB: usize = 64;
+        /// sweeps blocks of columns of A: each block (about `BLOCK_BYTES`) is read from
+        /// memory once and then from L1 by the other row tiles. 128 rows, so the layer
+        /// sizes the controller reaches (64 to about 100 neurons) are one panel: a second
+        /// panel would sweep the whole of A again for its few rows.
+        const PANEL: usize = 128;
+        const BLOCK_BYTES: usize = 16 * 1024;
+
+        /// Columns of A per block for a panel of `rows` rows: a multiple of 8, 16 to 64.
+        #[inline]
+        fn block_cols(rows: usize) -> usize {
+            (BLOCK_BYTES / (4 * rows.max(1)) / 8 * 8).clamp(16, 64)
+        }
 
         /// Lane mask selecting the first `n < 8` lanes, for maskload / maskstore.
         #[inline]
@@ -420,6 +428,24 @@ mod skinny {
             }
         }
 
+        /// [`store`] of the lanes in `mask` by a full 8-lane load and store: the other
+        /// lanes are written back as they were. All 8 floats at `c` must be valid to
+        /// read and write.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn store_blend(c: *mut f32, x: __m256, alpha: f32, beta: f32, mask: __m256i) {
+            let old = _mm256_loadu_ps(c);
+            let ax = _mm256_mul_ps(x, _mm256_set1_ps(alpha));
+            let out = if beta == 0.0 {
+                ax
+            } else if beta == 1.0 {
+                _mm256_add_ps(old, ax)
+            } else {
+                _mm256_fmadd_ps(old, _mm256_set1_ps(beta), ax)
+            };
+            _mm256_storeu_ps(c, _mm256_blendv_ps(old, out, _mm256_castsi256_ps(mask)));
+        }
+
         /// The sum of the 8 lanes: `((v0 + v4) + (v2 + v6)) + ((v1 + v5) + (v3 + v7))`.
         #[inline]
         #[target_feature(enable = "avx2,fma")]
@@ -460,7 +486,8 @@ mod skinny {
         }
 
         /// Rows `r0 .. r0 + min(rows, 8 V)` of C (its vectors `v0..v0 + V` of `acc`), all N
-        /// columns, accumulated over columns `p0..p1` of A onto the sums in `acc`.
+        /// columns, accumulated over columns `p0..p1` of A onto the sums in `acc`. Only the
+        /// last vector may be partial (`rows > 8 (V - 1)`): it is then loaded masked.
         #[inline]
         #[target_feature(enable = "avx2,fma")]
         unsafe fn cols_tile<const N: usize, const V: usize>(
@@ -471,8 +498,9 @@ mod skinny {
             acc: &mut [[__m256; PANEL / 8]; N],
             v0: usize,
         ) {
-            let masked = rows < 8 * V;
-            let mask = lane_mask(rows.min(7));
+            let last = rows - 8 * (V - 1);
+            let masked = last < 8;
+            let mask = lane_mask(last.min(7));
             let mut t = [[_mm256_setzero_ps(); V]; N];
             for (tj, accj) in t.iter_mut().zip(acc.iter()) {
                 tj.copy_from_slice(&accj[v0..v0 + V]);
@@ -481,7 +509,7 @@ mod skinny {
                 let ap = g.a.wrapping_offset(p as isize * g.csa).wrapping_add(r0);
                 let mut col = [_mm256_setzero_ps(); V];
                 for (v, cv) in col.iter_mut().enumerate() {
-                    *cv = load(ap.wrapping_add(8 * v), masked, mask);
+                    *cv = load(ap.wrapping_add(8 * v), masked && v + 1 == V, mask);
                 }
                 let bp = g.b.wrapping_offset(p as isize * g.rsb);
                 for (j, tj) in t.iter_mut().enumerate() {
@@ -496,10 +524,10 @@ mod skinny {
             }
         }
 
-        /// The column kernel: C (m x N) = alpha A B + beta C, `rsa` = 1. Panels of 64
-        /// rows; in each, blocks of KB columns of A swept by tiles of 16 rows (8 when
-        /// N > 5, so the tile stays in registers), the sums kept in a stack buffer
-        /// between blocks.
+        /// The column kernel: C (m x N) = alpha A B + beta C, `rsa` = 1. Panels of up to
+        /// 128 rows; in each, blocks of [`block_cols`] columns of A swept by tiles of 16
+        /// rows (8 when N > 5, so the tile stays in registers; the last tile may be
+        /// partial), the sums kept in a stack buffer between blocks.
         #[target_feature(enable = "avx2,fma")]
         pub(super) unsafe fn cols<const N: usize>(g: &Gemm) {
             const { assert!(N >= 1 && N <= 8) };
@@ -507,14 +535,21 @@ mod skinny {
             let mut r0 = 0usize;
             while r0 < g.m {
                 let rows = PANEL.min(g.m - r0);
+                let kb = block_cols(rows);
                 let mut acc = [[_mm256_setzero_ps(); PANEL / 8]; N];
                 let mut p0 = 0;
                 while p0 < g.k {
-                    let p1 = (p0 + KB).min(g.k);
+                    let p1 = (p0 + kb).min(g.k);
                     let mut v = 0;
                     if wide {
+                        // (Full tiles with a constant row count: the masks fold away.)
                         while 8 * (v + 2) <= rows {
                             cols_tile::<N, 2>(g, r0 + 8 * v, 16, (p0, p1), &mut acc, v);
+                            v += 2;
+                        }
+                        if 8 * (v + 1) < rows {
+                            let n = rows - 8 * v;
+                            cols_tile::<N, 2>(g, r0 + 8 * v, n, (p0, p1), &mut acc, v);
                             v += 2;
                         }
                     }
@@ -672,6 +707,11 @@ mod skinny {
         }
 
         /// Rows `r0 .. r0 + min(rows, 8 V)`, columns `j0 .. j0 + NC` of the rank update.
+        /// Only the last vector may be partial (`rows > 8 (V - 1)`). Its store is a full
+        /// 8-lane store of C's old values blended with the new ones where that stays
+        /// inside C (not C's last column, `ldc` >= 8: the extra lanes are the next
+        /// column's first rows or padding, written back unchanged), a masked store
+        /// otherwise (`vmaskmovps` stores are slow on AMD cores).
         #[inline]
         #[target_feature(enable = "avx2,fma")]
         unsafe fn rank_tile<const NC: usize, const V: usize>(
@@ -680,14 +720,15 @@ mod skinny {
             rows: usize,
             j0: usize,
         ) {
-            let masked = rows < 8 * V;
-            let mask = lane_mask(rows.min(7));
+            let last = rows - 8 * (V - 1);
+            let masked = last < 8;
+            let mask = lane_mask(last.min(7));
             let mut acc = [[_mm256_setzero_ps(); V]; NC];
             for p in 0..g.k {
                 let ap = g.a.wrapping_offset(p as isize * g.csa).wrapping_add(r0);
                 let mut col = [_mm256_setzero_ps(); V];
                 for (v, cv) in col.iter_mut().enumerate() {
-                    *cv = load(ap.wrapping_add(8 * v), masked, mask);
+                    *cv = load(ap.wrapping_add(8 * v), masked && v + 1 == V, mask);
                 }
                 let bp =
                     g.b.wrapping_offset(p as isize * g.rsb + j0 as isize * g.csb);
@@ -702,25 +743,34 @@ mod skinny {
                 let cj =
                     g.c.wrapping_offset((j0 + j) as isize * g.ldc)
                         .wrapping_add(r0);
+                let blend_ok = g.ldc >= 8 && j0 + j + 1 < g.n;
                 for (v, &x) in accj.iter().enumerate() {
-                    store(cj.wrapping_add(8 * v), x, g.alpha, g.beta, masked, mask);
+                    let cv = cj.wrapping_add(8 * v);
+                    if masked && v + 1 == V && blend_ok {
+                        store_blend(cv, x, g.alpha, g.beta, mask);
+                    } else {
+                        store(cv, x, g.alpha, g.beta, masked && v + 1 == V, mask);
+                    }
                 }
             }
         }
 
-        /// Columns `j0 .. j0 + NC` of the rank update, every row.
+        /// Columns `j0 .. j0 + NC` of the rank update, every row: tiles of 16 rows, the
+        /// last one partial.
         #[inline]
         #[target_feature(enable = "avx2,fma")]
         unsafe fn rank_cols<const NC: usize>(g: &Gemm, j0: usize) {
+            // (The full tiles with a constant row count: the masks fold away.)
             let mut r0 = 0;
             while r0 + 16 <= g.m {
                 rank_tile::<NC, 2>(g, r0, 16, j0);
                 r0 += 16;
             }
-            while r0 < g.m {
-                let n = (g.m - r0).min(8);
-                rank_tile::<NC, 1>(g, r0, n, j0);
-                r0 += n;
+            let rest = g.m - r0;
+            if rest > 8 {
+                rank_tile::<NC, 2>(g, r0, rest, j0);
+            } else if rest > 0 {
+                rank_tile::<NC, 1>(g, r0, rest, j0);
             }
         }
 
@@ -1084,14 +1134,19 @@ mod timing {
     }
 
     /// The four W_1 sweeps of one step, in microseconds (`cargo test --release --lib
-    /// kernel_timings -- --ignored --nocapture`).
+    /// kernel_timings -- --ignored --nocapture`; `KT_H=79` for a bottom layer of 79
+    /// neurons instead of 64).
     #[test]
     #[ignore]
     fn kernel_timings() {
         let f = |r: usize, c: usize| {
             DMatrix::from_fn(r, c, |i, j| ((i * 7 + j * 13) % 17) as f32 * 0.01)
         };
-        let (h, d, b) = (64usize, 7424usize, 5usize);
+        let h: usize = std::env::var("KT_H")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(64);
+        let (d, b) = (7424usize, 5usize);
         let mut w = f(h, d);
         let x = f(d, 2 * b);
         let mut z = f(h, 2 * b);
