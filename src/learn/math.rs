@@ -196,16 +196,16 @@ mod skinny {
 
     /// Column count dispatch to a const generic (1..=8).
     macro_rules! by_n {
-        ($n:expr, $($f:ident)::+, $g:expr) => {
+        ($n:expr, $($f:ident)::+, $($g:expr),+) => {
             match $n {
-                1 => $($f)::+::<1>($g),
-                2 => $($f)::+::<2>($g),
-                3 => $($f)::+::<3>($g),
-                4 => $($f)::+::<4>($g),
-                5 => $($f)::+::<5>($g),
-                6 => $($f)::+::<6>($g),
-                7 => $($f)::+::<7>($g),
-                _ => $($f)::+::<8>($g),
+                1 => $($f)::+::<1>($($g),+),
+                2 => $($f)::+::<2>($($g),+),
+                3 => $($f)::+::<3>($($g),+),
+                4 => $($f)::+::<4>($($g),+),
+                5 => $($f)::+::<5>($($g),+),
+                6 => $($f)::+::<6>($($g),+),
+                7 => $($f)::+::<7>($($g),+),
+                _ => $($f)::+::<8>($($g),+),
             }
         };
     }
@@ -384,7 +384,7 @@ mod skinny {
         /// Lane mask selecting the first `n < 8` lanes, for maskload / maskstore.
         #[inline]
         #[target_feature(enable = "avx2")]
-        unsafe fn lane_mask(n: usize) -> __m256i {
+        pub(super) unsafe fn lane_mask(n: usize) -> __m256i {
             let idx = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
             _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32), idx)
         }
@@ -402,17 +402,18 @@ mod skinny {
 
         /// `c <- alpha x + beta c` on 8 lanes (the first few when `masked`), as one
         /// multiply and one FMA; for beta = 1 the FMA is an addition (the same rounding,
-        /// and it runs beside the FMAs instead of on their pipes).
+        /// and it runs beside the FMAs instead of on their pipes). Returns the value
+        /// written (in the masked lanes; the others are unspecified).
         #[inline]
         #[target_feature(enable = "avx2,fma")]
-        unsafe fn store(
+        pub(super) unsafe fn store(
             c: *mut f32,
             x: __m256,
             alpha: f32,
             beta: f32,
             masked: bool,
             mask: __m256i,
-        ) {
+        ) -> __m256 {
             let ax = _mm256_mul_ps(x, _mm256_set1_ps(alpha));
             let out = if beta == 0.0 {
                 ax
@@ -426,14 +427,21 @@ mod skinny {
             } else {
                 _mm256_storeu_ps(c, out);
             }
+            out
         }
 
         /// [`store`] of the lanes in `mask` by a full 8-lane load and store: the other
         /// lanes are written back as they were. All 8 floats at `c` must be valid to
-        /// read and write.
+        /// read and write. Returns the value written in the lanes of `mask`.
         #[inline]
         #[target_feature(enable = "avx2,fma")]
-        unsafe fn store_blend(c: *mut f32, x: __m256, alpha: f32, beta: f32, mask: __m256i) {
+        unsafe fn store_blend(
+            c: *mut f32,
+            x: __m256,
+            alpha: f32,
+            beta: f32,
+            mask: __m256i,
+        ) -> __m256 {
             let old = _mm256_loadu_ps(c);
             let ax = _mm256_mul_ps(x, _mm256_set1_ps(alpha));
             let out = if beta == 0.0 {
@@ -444,6 +452,7 @@ mod skinny {
                 _mm256_fmadd_ps(old, _mm256_set1_ps(beta), ax)
             };
             _mm256_storeu_ps(c, _mm256_blendv_ps(old, out, _mm256_castsi256_ps(mask)));
+            out
         }
 
         /// The sum of the 8 lanes: `((v0 + v4) + (v2 + v6)) + ((v1 + v5) + (v3 + v7))`.
@@ -487,7 +496,10 @@ mod skinny {
 
         /// Rows `r0 .. r0 + min(rows, 8 V)` of C (its vectors `v0..v0 + V` of `acc`), all N
         /// columns, accumulated over columns `p0..p1` of A onto the sums in `acc`. Only the
-        /// last vector may be partial (`rows > 8 (V - 1)`): it is then loaded masked.
+        /// last vector may be partial (`rows > 8 (V - 1)`). It is then loaded in full
+        /// where that stays inside A (every column but A's last, `csa` >= 8: the extra
+        /// lanes are the next column's first rows or padding, and their sums are never
+        /// stored), masked otherwise (a masked load costs more than a plain one).
         #[inline]
         #[target_feature(enable = "avx2,fma")]
         unsafe fn cols_tile<const N: usize, const V: usize>(
@@ -505,11 +517,37 @@ mod skinny {
             for (tj, accj) in t.iter_mut().zip(acc.iter()) {
                 tj.copy_from_slice(&accj[v0..v0 + V]);
             }
+            // Columns p0..pm with plain loads, pm..p1 with the last vector masked.
+            let pm = if !masked {
+                p1
+            } else if g.csa >= 8 {
+                p1.min(g.k - 1).max(p0)
+            } else {
+                p0
+            };
+            cols_steps::<N, V, false>(g, r0, (p0, pm), mask, &mut t);
+            cols_steps::<N, V, true>(g, r0, (pm, p1), mask, &mut t);
+            for (tj, accj) in t.iter().zip(acc.iter_mut()) {
+                accj[v0..v0 + V].copy_from_slice(tj);
+            }
+        }
+
+        /// The FMAs of [`cols_tile`] over columns `p0..p1` of A, the last vector loaded
+        /// with `mask` when `MASKED`.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn cols_steps<const N: usize, const V: usize, const MASKED: bool>(
+            g: &Gemm,
+            r0: usize,
+            (p0, p1): (usize, usize),
+            mask: __m256i,
+            t: &mut [[__m256; V]; N],
+        ) {
             for p in p0..p1 {
                 let ap = g.a.wrapping_offset(p as isize * g.csa).wrapping_add(r0);
                 let mut col = [_mm256_setzero_ps(); V];
                 for (v, cv) in col.iter_mut().enumerate() {
-                    *cv = load(ap.wrapping_add(8 * v), masked && v + 1 == V, mask);
+                    *cv = load(ap.wrapping_add(8 * v), MASKED && v + 1 == V, mask);
                 }
                 let bp = g.b.wrapping_offset(p as isize * g.rsb);
                 for (j, tj) in t.iter_mut().enumerate() {
@@ -518,9 +556,6 @@ mod skinny {
                         tj[v] = _mm256_fmadd_ps(col[v], bv, tj[v]);
                     }
                 }
-            }
-            for (tj, accj) in t.iter().zip(acc.iter_mut()) {
-                accj[v0..v0 + V].copy_from_slice(tj);
             }
         }
 
@@ -711,15 +746,16 @@ mod skinny {
         /// 8-lane store of C's old values blended with the new ones where that stays
         /// inside C (not C's last column, `ldc` >= 8: the extra lanes are the next
         /// column's first rows or padding, written back unchanged), a masked store
-        /// otherwise (`vmaskmovps` stores are slow on AMD cores).
+        /// otherwise (`vmaskmovps` stores are slow on AMD cores). Returns the new values
+        /// of C (unspecified in the lanes past `rows`).
         #[inline]
         #[target_feature(enable = "avx2,fma")]
-        unsafe fn rank_tile<const NC: usize, const V: usize>(
+        pub(super) unsafe fn rank_tile<const NC: usize, const V: usize>(
             g: &Gemm,
             r0: usize,
             rows: usize,
             j0: usize,
-        ) {
+        ) -> [[__m256; V]; NC] {
             let last = rows - 8 * (V - 1);
             let masked = last < 8;
             let mask = lane_mask(last.min(7));
@@ -739,20 +775,21 @@ mod skinny {
                     }
                 }
             }
-            for (j, accj) in acc.iter().enumerate() {
+            for (j, accj) in acc.iter_mut().enumerate() {
                 let cj =
                     g.c.wrapping_offset((j0 + j) as isize * g.ldc)
                         .wrapping_add(r0);
                 let blend_ok = g.ldc >= 8 && j0 + j + 1 < g.n;
-                for (v, &x) in accj.iter().enumerate() {
+                for (v, x) in accj.iter_mut().enumerate() {
                     let cv = cj.wrapping_add(8 * v);
-                    if masked && v + 1 == V && blend_ok {
-                        store_blend(cv, x, g.alpha, g.beta, mask);
+                    *x = if masked && v + 1 == V && blend_ok {
+                        store_blend(cv, *x, g.alpha, g.beta, mask)
                     } else {
-                        store(cv, x, g.alpha, g.beta, masked && v + 1 == V, mask);
-                    }
+                        store(cv, *x, g.alpha, g.beta, masked && v + 1 == V, mask)
+                    };
                 }
             }
+            acc
         }
 
         /// Columns `j0 .. j0 + NC` of the rank update, every row: tiles of 16 rows, the
@@ -791,6 +828,119 @@ mod skinny {
                 _ => {}
             }
         }
+    }
+
+    /// The rank update of [`simd::rank`] (C m x n, m <= 128) followed by the column
+    /// kernel's product `Z = C X` with the updated C (X: n x NB, element (p, j) at
+    /// `x + p rsx + j csx`; Z column-major, column stride `ldz`), in one sweep over C.
+    #[derive(Clone, Copy)]
+    pub(super) struct Then {
+        pub x: *const f32,
+        pub rsx: isize,
+        pub csx: isize,
+        pub z: *mut f32,
+        pub ldz: isize,
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    mod fused {
+        use super::{Gemm, Then};
+        use std::arch::x86_64::*;
+
+        /// Z's sums: 16 vectors (128 rows) per column.
+        type Sums<const NB: usize> = [[__m256; 16]; NB];
+
+        /// Columns `j0 .. j0 + NC` of the rank update, every row, each tile's new values
+        /// then added into Z's sums (`e`): per sum, one FMA per column of C, in column
+        /// order, as the column kernel's chain over A's columns.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn cols<const NC: usize, const NB: usize>(
+            g: &Gemm,
+            t: &Then,
+            j0: usize,
+            e: &mut Sums<NB>,
+        ) {
+            #[inline(always)]
+            unsafe fn add<const NC: usize, const V: usize, const NB: usize>(
+                new: &[[__m256; V]; NC],
+                t: &Then,
+                j0: usize,
+                e: &mut Sums<NB>,
+                v0: usize,
+            ) {
+                let mut s = [[_mm256_setzero_ps(); V]; NB];
+                for (b, sb) in s.iter_mut().enumerate() {
+                    sb.copy_from_slice(&e[b][v0..v0 + V]);
+                }
+                for (j, nj) in new.iter().enumerate() {
+                    let xp = t.x.wrapping_offset((j0 + j) as isize * t.rsx);
+                    for (b, sb) in s.iter_mut().enumerate() {
+                        let xv = _mm256_set1_ps(*xp.wrapping_offset(b as isize * t.csx));
+                        for v in 0..V {
+                            sb[v] = _mm256_fmadd_ps(nj[v], xv, sb[v]);
+                        }
+                    }
+                }
+                for (b, sb) in s.iter().enumerate() {
+                    e[b][v0..v0 + V].copy_from_slice(sb);
+                }
+            }
+            let mut r0 = 0;
+            while r0 + 16 <= g.m {
+                let new = super::simd::rank_tile::<NC, 2>(g, r0, 16, j0);
+                add::<NC, 2, NB>(&new, t, j0, e, r0 / 8);
+                r0 += 16;
+            }
+            let rest = g.m - r0;
+            if rest > 8 {
+                let new = super::simd::rank_tile::<NC, 2>(g, r0, rest, j0);
+                add::<NC, 2, NB>(&new, t, j0, e, r0 / 8);
+            } else if rest > 0 {
+                let new = super::simd::rank_tile::<NC, 1>(g, r0, rest, j0);
+                add::<NC, 1, NB>(&new, t, j0, e, r0 / 8);
+            }
+        }
+
+        /// See [`Then`]; `g.m <= 128`. Z is written as the column kernel writes it
+        /// (alpha 1, beta 0).
+        #[target_feature(enable = "avx2,fma")]
+        pub(in super::super) unsafe fn rank_then_cols<const NB: usize>(g: &Gemm, t: &Then) {
+            debug_assert!(g.m <= 128);
+            let mut e = [[_mm256_setzero_ps(); 16]; NB];
+            let mut j = 0;
+            while j + 5 <= g.n {
+                cols::<5, NB>(g, t, j, &mut e);
+                j += 5;
+            }
+            match g.n - j {
+                4 => cols::<4, NB>(g, t, j, &mut e),
+                3 => cols::<3, NB>(g, t, j, &mut e),
+                2 => cols::<2, NB>(g, t, j, &mut e),
+                1 => cols::<1, NB>(g, t, j, &mut e),
+                _ => {}
+            }
+            for (b, eb) in e.iter().enumerate() {
+                let zb = t.z.wrapping_offset(b as isize * t.ldz);
+                for (v, &x) in eb.iter().enumerate().take(g.m.div_ceil(8)) {
+                    let n = (g.m - 8 * v).min(8);
+                    let mask = super::simd::lane_mask(n.min(7));
+                    super::simd::store(zb.wrapping_add(8 * v), x, 1.0, 0.0, n < 8, mask);
+                }
+            }
+        }
+    }
+
+    /// [`fused::rank_then_cols`] when the CPU has AVX2 + FMA and `NB = n_x <= 8`, `g.m
+    /// <= 128`; returns false (nothing done) otherwise.
+    pub(super) unsafe fn rank_then_cols(g: &Gemm, t: &Then, n_x: usize) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if has_simd() && g.m <= 128 && (1..=8).contains(&n_x) {
+            by_n!(n_x, fused::rank_then_cols, g, t);
+            return true;
+        }
+        let _ = (g, t, n_x);
+        false
     }
 
     /// The three kernels, for the tests.
@@ -864,6 +1014,80 @@ mod skinny {
         }
         rank(g)
     }
+}
+
+/// The weight update `C = alpha A B + beta C` (inner dimension <= 16) followed by the
+/// next step's encoder product with the updated C, `Z[.., z0..z0 + X.cols] = C X`: the
+/// same results, bit for bit, as `gemm(alpha, a, b, beta, c)` then `gemm_block(1.0,
+/// View::of(c), x, 0.0, z, 0, z0)`, but in one sweep over C when those two calls would
+/// take the AVX2 rank and column kernels (C of 16..=128 rows, X of at most 8 columns):
+/// each tile of C, once updated, is multiplied into Z's sums while still in registers,
+/// every sum keeping the column kernel's chain of FMAs in the order of C's columns.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn gemm_then(
+    alpha: f32,
+    a: View<'_>,
+    b: View<'_>,
+    beta: f32,
+    c: &mut DMatrix<f32>,
+    x: View<'_>,
+    z: &mut DMatrix<f32>,
+    z0: usize,
+) {
+    let (m, k, n, nb) = (a.rows, a.cols, b.cols, x.cols);
+    let fusable = a.rs == 1
+        && (1..=16).contains(&k)
+        && (16..=128).contains(&m)
+        && n >= 16
+        && (1..=8).contains(&nb);
+    if fusable {
+        assert_eq!(a.cols, b.rows, "gemm_then: inner dimensions differ");
+        assert!(
+            m == c.nrows() && n == c.ncols(),
+            "gemm_then: C of the wrong size"
+        );
+        assert_eq!(x.rows, n, "gemm_then: X of the wrong size");
+        assert!(
+            z.nrows() == m && z0 + nb <= z.ncols(),
+            "gemm_then: Z of the wrong size"
+        );
+        a.check();
+        b.check();
+        x.check();
+        let ldz = z.nrows() as isize;
+        // SAFETY: the views were bounds-checked above; `c` and `z` are exclusively
+        // borrowed (so alias no view) and the written blocks lie inside them.
+        let done = unsafe {
+            let g = skinny::Gemm {
+                m,
+                k,
+                n,
+                alpha,
+                beta,
+                a: a.data.as_ptr().add(a.offset),
+                rsa: a.rs,
+                csa: a.cs,
+                b: b.data.as_ptr().add(b.offset),
+                rsb: b.rs,
+                csb: b.cs,
+                c: c.as_mut_slice().as_mut_ptr(),
+                ldc: m as isize,
+            };
+            let t = skinny::Then {
+                x: x.data.as_ptr().add(x.offset),
+                rsx: x.rs,
+                csx: x.cs,
+                z: z.as_mut_slice()[z0 * m..].as_mut_ptr(),
+                ldz,
+            };
+            skinny::rank_then_cols(&g, &t, nb)
+        };
+        if done {
+            return;
+        }
+    }
+    gemm(alpha, a, b, beta, c);
+    gemm_block(1.0, View::of(c), x, 0.0, z, 0, z0);
 }
 
 /// `C = alpha * A * B + beta * C`.
@@ -1083,6 +1307,58 @@ mod tests {
         assert!((&c - &a * &b).abs().max() < 1e-4);
     }
 
+    /// The fused update-then-encoder equals the two calls bit for bit (and so keeps the
+    /// column kernel's FMA order), for row counts around the tiles and 1..=8 columns of X.
+    #[test]
+    fn gemm_then_equals_update_then_gemm() {
+        let f = |r: usize, c: usize, s: f32, o: usize| {
+            DMatrix::from_fn(r, c, |i, j| ((i * 7 + j * 13 + o) % 17) as f32 * s - 0.3)
+        };
+        for &(m, k, n) in &[
+            (79usize, 10usize, 7424usize),
+            (64, 10, 300),
+            (16, 3, 16),
+            (17, 16, 41),
+            (23, 7, 99),
+            (128, 10, 64),
+            (97, 1, 18),
+        ] {
+            for nb in 1..=8 {
+                for &beta in &[1.0f32, 0.5] {
+                    let (a, bt) = (f(m, k, 0.1, 1), f(n, k, 0.05, 2));
+                    let x = f(n, nb + 2, 0.02, 3);
+                    let c0 = f(m, n, 0.2, 4);
+                    let z0 = f(m, nb + 3, 1.0, 5);
+                    let (mut c1, mut z1) = (c0.clone(), z0.clone());
+                    gemm(-0.7, View::of(&a), View::of(&bt).t(), beta, &mut c1);
+                    gemm_block(
+                        1.0,
+                        View::of(&c1),
+                        View::cols_of(&x, 1, nb),
+                        0.0,
+                        &mut z1,
+                        0,
+                        2,
+                    );
+                    let (mut c2, mut z2) = (c0.clone(), z0.clone());
+                    gemm_then(
+                        -0.7,
+                        View::of(&a),
+                        View::of(&bt).t(),
+                        beta,
+                        &mut c2,
+                        View::cols_of(&x, 1, nb),
+                        &mut z2,
+                        2,
+                    );
+                    let bits = |m: &DMatrix<f32>| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert!(bits(&c1) == bits(&c2), "C {m} {k} {n} {nb}");
+                    assert!(bits(&z1) == bits(&z2), "Z {m} {k} {n} {nb}");
+                }
+            }
+        }
+    }
+
     #[test]
     fn gemm_views_transpose_and_row_ranges() {
         let a = DMatrix::from_fn(3, 4, |i, j| (i * 4 + j) as f32);
@@ -1233,6 +1509,19 @@ mod timing {
                 &mut w,
             )
         });
+        let fused = time(reps, || {
+            gemm_then(
+                -1e-9,
+                View::cols_of(&g, 0, 2 * b),
+                View::cols_of(&x, 0, 2 * b).t(),
+                1.0,
+                &mut w,
+                View::cols_of(&x, 0, b),
+                &mut z,
+                0,
+            )
+        });
+        println!("upd + enc fused {fused:.1} us");
         let fl = (2 * h * d * b) as f64;
         println!(
             "enc {enc:.1} us ({:.1} GF/s), dec {dec:.1} ({:.1}), dG {dgt:.1} ({:.1}), upd {upd:.1} ({:.1})",

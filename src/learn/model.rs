@@ -235,10 +235,6 @@ impl Model {
         }
     }
 
-    fn sgd(&mut self, batch: &PoolBatch) -> StepLoss {
-        sgd(&mut self.net, &self.mean_f32, &self.cfg, batch)
-    }
-
     /// Pool: `n` combined steps on batches sampled from B_ft (B_r while B_ft is empty).
     fn pool(&mut self, n: usize) {
         let Some(pools) = &self.pools else { return };
@@ -417,6 +413,24 @@ fn sgd(net: &mut Network, mean: &[f32], cfg: &ValidLearnerConfig, batch: &PoolBa
     )
 }
 
+/// `cfg.iterations` (at least 1) combined-objective steps on one stored batch; the first
+/// step's losses.
+fn sgd_iterations(
+    net: &mut Network,
+    mean: &[f32],
+    cfg: &ValidLearnerConfig,
+    batch: &PoolBatch,
+) -> StepLoss {
+    net.combined_steps(
+        mean,
+        batch.images.iter().map(|a| a.as_ref()),
+        &batch.labels.targets(),
+        cfg.learning_rate,
+        cfg.lambda,
+        cfg.iterations,
+    )
+}
+
 impl Learner for Model {
     fn name(&self) -> &'static str {
         self.cfg.kind.name()
@@ -452,12 +466,10 @@ impl Learner for Model {
         for b in &batches {
             // The losses of the first pass are the ones the state and the reward see:
             // the error on data the network has not yet trained on.
-            let s = self.sgd(b);
+            // (`iterations` steps on the batch, one call: see `Network::combined_steps`.)
+            let s = sgd_iterations(&mut self.net, &self.mean_f32, &self.cfg, b);
             l_gen += s.l_gen as f64;
             l_disc += s.l_disc as f64;
-            for _ in 1..self.cfg.iterations {
-                self.sgd(b);
-            }
         }
         // L_c per labelled head, so the controller's state keeps the paper's scale whether
         // one head or three are labelled.

@@ -381,3 +381,49 @@ fn masking_rate_is_the_corruption_level() {
     let zeros = xs.iter().filter(|&&x| x == 0.0).count() as f64 / 1e5;
     assert!((zeros - 0.15).abs() < 0.005, "{zeros}");
 }
+
+/// `combined_steps` (one load, the fused update-then-encoder of W_1) gives the same
+/// network, bit for bit, as the same number of separate `combined_step`s, for bottom
+/// layers on and off the kernels' 16-row tiles, one and three layers, with and without
+/// the reconstruction term.
+#[test]
+fn combined_steps_equal_repeated_steps() {
+    use crate::preprocess::{Observation, INPUT_DIM};
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let imgs: Vec<Observation> = (0..5)
+        .map(|_| {
+            let px = (0..INPUT_DIM)
+                .map(|_| rng.random_range(0..=255u8))
+                .collect();
+            Observation::from_pixels(px).expect("INPUT_DIM pixels")
+        })
+        .collect();
+    let mean: Vec<f32> = (0..INPUT_DIM)
+        .map(|i| 0.3 + (i % 7) as f32 * 0.05)
+        .collect();
+    let bits = |n: &Network| -> Vec<u32> {
+        n.layers()
+            .iter()
+            .flat_map(|l| l.w.iter().chain(l.b.iter()).chain(l.b_prime.iter()))
+            .chain(n.heads().v.iter())
+            .chain(n.heads().c.iter())
+            .map(|v| v.to_bits())
+            .collect()
+    };
+    for sizes in [&[79usize, 48, 32][..], &[64], &[20, 9]] {
+        for lambda in [0.5f32, 0.0] {
+            let mut a = Network::new(INPUT_DIM, sizes, &mut rng);
+            randomise(&mut a, &mut rng);
+            let mut b = a.clone();
+            let t = one_head(1, 1.0);
+            let la = a.combined_steps(&mean, imgs.iter(), &t, 0.05, lambda, 5);
+            let lb = b.combined_step(&mean, imgs.iter(), &t, 0.05, lambda);
+            for _ in 1..5 {
+                b.combined_step(&mean, imgs.iter(), &t, 0.05, lambda);
+            }
+            assert_eq!(la.l_gen.to_bits(), lb.l_gen.to_bits());
+            assert_eq!(la.l_disc.to_bits(), lb.l_disc.to_bits());
+            assert!(bits(&a) == bits(&b), "{sizes:?} lambda {lambda}");
+        }
+    }
+}

@@ -2,11 +2,12 @@
 //! fused forward pass and losses, the backward pass, the SGD update, and the bias helpers
 //! the other passes share.
 
+use super::types::ensure;
 #[cfg(test)]
 use super::types::DenseGrads;
 use super::types::{HeadTargets, Network, StepLoss};
 use crate::action::NUM_ACTIONS;
-use crate::learn::math::{ce_column, ce_logit, gemm, gemm_block, sigmoid, View};
+use crate::learn::math::{ce_column, ce_logit, gemm, gemm_block, gemm_then, sigmoid, View};
 use crate::preprocess::Observation;
 use nalgebra::{DMatrix, DVector};
 
@@ -84,11 +85,24 @@ impl Network {
     /// and (if `gen`) the full-stack reconstruction, fused with the start of its backward
     /// pass (the bottom decoder's delta for weight `lambda`, and dG_1). Returns the losses
     /// against `targets`.
+    #[cfg(test)]
     pub(crate) fn forward_loss(
         &mut self,
         targets: &HeadTargets,
         gen: bool,
         lambda: f32,
+    ) -> StepLoss {
+        self.forward_loss_with(targets, gen, lambda, false)
+    }
+
+    /// [`Network::forward_loss`]; with `pre0`, the bottom layer's encoder product is the
+    /// one the previous step's fused update left in `ws.enc0` (the same batch).
+    fn forward_loss_with(
+        &mut self,
+        targets: &HeadTargets,
+        gen: bool,
+        lambda: f32,
+        pre0: bool,
     ) -> StepLoss {
         let j = self.layers.len();
         let b = self.ws.batch;
@@ -98,15 +112,18 @@ impl Network {
             let (lo, rest) = ws.lo.split_at_mut(l + 1);
             let input = View::cols_of(&lo[l], 0, b);
             let layer = &self.layers[l];
-            if l + 1 < j {
-                let out = &mut rest[0];
-                gemm_block(1.0, View::of(&layer.w), input, 0.0, out, 0, 0);
-                bias_sigmoid(out, 0, b, &layer.b);
+            let (out, c0) = if l + 1 < j {
+                (&mut rest[0], 0)
             } else {
-                let out = &mut ws.hi[l];
-                gemm_block(1.0, View::of(&layer.w), input, 0.0, out, 0, b);
-                bias_sigmoid(out, b, b, &layer.b);
+                (&mut ws.hi[l], b)
+            };
+            if l == 0 && pre0 {
+                let h = out.nrows();
+                out.as_mut_slice()[c0 * h..(c0 + b) * h].copy_from_slice(ws.enc0.as_slice());
+            } else {
+                gemm_block(1.0, View::of(&layer.w), input, 0.0, out, 0, c0);
             }
+            bias_sigmoid(out, c0, b, &layer.b);
         }
         // Head of `action` on h_J.
         let top = if j == 0 {
@@ -277,16 +294,31 @@ impl Network {
     /// SGD update from the deltas of [`Network::backward`]: every layer, and every labelled
     /// head. With `gen`, each layer's gradient includes the decoder term and the decoder
     /// bias is updated.
+    #[cfg(test)]
     pub(crate) fn apply(&mut self, targets: &HeadTargets, lr: f32, gen: bool) {
+        self.apply_with(targets, lr, gen, false);
+    }
+
+    /// [`Network::apply`]; with `next0`, the bottom layer's update also computes the next
+    /// step's encoder product on the same input into `ws.enc0` (one sweep over W_1).
+    fn apply_with(&mut self, targets: &HeadTargets, lr: f32, gen: bool, next0: bool) {
         let j = self.layers.len();
         let b = self.ws.batch;
-        let ws = &self.ws;
+        if next0 && j > 0 {
+            ensure(&mut self.ws.enc0, self.layers[0].size(), b);
+        }
+        let ws = &mut self.ws;
         let k = if gen { 2 * b } else { b };
         for l in 0..j {
             let layer = &mut self.layers[l];
             let hi = View::cols_of(&ws.hi[l], 0, k);
             let lo = View::cols_of(&ws.lo[l], 0, k);
-            gemm(-lr, hi, lo.t(), 1.0, &mut layer.w);
+            if l == 0 && next0 {
+                let x = View::cols_of(&ws.lo[0], 0, b);
+                gemm_then(-lr, hi, lo.t(), 1.0, &mut layer.w, x, &mut ws.enc0, 0);
+            } else {
+                gemm(-lr, hi, lo.t(), 1.0, &mut layer.w);
+            }
             bias_step(&mut layer.b, &ws.hi[l], 0, b, 0, lr);
             if gen {
                 bias_step(&mut layer.b_prime, &ws.lo[l], b, b, 0, lr);
@@ -333,12 +365,37 @@ impl Network {
     where
         I: ExactSizeIterator<Item = &'a Observation>,
     {
+        self.combined_steps(mean, images, targets, lr, lambda, 1)
+    }
+
+    /// `iterations` (at least 1) [`Network::combined_step`]s on the same batch; returns
+    /// the first step's losses. The results are those of the separate steps, bit for bit,
+    /// but the batch is loaded once, and each step but the last computes the next one's
+    /// bottom encoder product `W_1 x` in its update of W_1 ([`gemm_then`]), which saves
+    /// one of the four sweeps over W_1 on every repeated step.
+    pub fn combined_steps<'a, I>(
+        &mut self,
+        mean: &[f32],
+        images: I,
+        targets: &HeadTargets,
+        lr: f32,
+        lambda: f32,
+        iterations: usize,
+    ) -> StepLoss
+    where
+        I: ExactSizeIterator<Item = &'a Observation>,
+    {
         self.load_batch(mean, images);
         let gen = lambda != 0.0 && !self.layers.is_empty();
-        let loss = self.forward_loss(targets, gen, lambda);
-        self.backward(targets, lambda, gen);
-        self.apply(targets, lr, gen);
-        loss
+        let n = iterations.max(1);
+        let mut first = None;
+        for it in 0..n {
+            let loss = self.forward_loss_with(targets, gen, lambda, it > 0);
+            self.backward(targets, lambda, gen);
+            self.apply_with(targets, lr, gen, it + 1 < n);
+            first.get_or_insert(loss);
+        }
+        first.expect("at least one step")
     }
 
     /// Dense gradients of the last backward pass, for the finite-difference tests:

@@ -123,6 +123,9 @@ pub(super) struct Workspace {
     pub(super) dae_hi: DMatrix<f32>,
     pub(super) dae_tmp: DMatrix<f32>,
     pub(super) dae_target: DMatrix<f32>,
+    /// The bottom layer's encoder product `W_1 x` (H_1 x B) for the next step on the
+    /// same batch, computed by the fused weight update of [`Network::combined_steps`].
+    pub(super) enc0: DMatrix<f32>,
 }
 
 pub(super) fn ensure(m: &mut DMatrix<f32>, r: usize, c: usize) {
