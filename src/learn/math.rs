@@ -1163,10 +1163,11 @@ pub(crate) fn ce_logit(z: f32, t: f32) -> (f32, f32) {
     (loss, s)
 }
 
-/// Reconstruction pass over one column: `z <- sig(z + bias)` in place, returning the
-/// summed cross-entropy against `t`. Sixteen partial sums, so the loop vectorises.
+/// Reconstruction pass over one column: with `p = sig(z + bias)`, `z <- scale (p - t)`
+/// in place (the decoder's delta), returning the summed cross-entropy against `t`.
+/// Sixteen partial sums, so the loop vectorises.
 #[inline(always)]
-fn ce_column_generic(z: &mut [f32], t: &[f32], bias: &[f32]) -> f32 {
+fn ce_column_generic(z: &mut [f32], t: &[f32], bias: &[f32], scale: f32) -> f32 {
     let mut acc = [0f32; 16];
     let n = z.len() / 16 * 16;
     for ((zc, tc), bc) in z[..n]
@@ -1177,34 +1178,34 @@ fn ce_column_generic(z: &mut [f32], t: &[f32], bias: &[f32]) -> f32 {
         for l in 0..16 {
             let (loss, p) = ce_logit(zc[l] + bc[l], tc[l]);
             acc[l] += loss;
-            zc[l] = p;
+            zc[l] = scale * (p - tc[l]);
         }
     }
     let mut s: f32 = acc.iter().sum();
     for ((zv, &tv), &bv) in z[n..].iter_mut().zip(&t[n..]).zip(&bias[n..]) {
         let (loss, p) = ce_logit(*zv + bv, tv);
         s += loss;
-        *zv = p;
+        *zv = scale * (p - tv);
     }
     s
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn ce_column_avx2(z: &mut [f32], t: &[f32], bias: &[f32]) -> f32 {
-    ce_column_generic(z, t, bias)
+unsafe fn ce_column_avx2(z: &mut [f32], t: &[f32], bias: &[f32], scale: f32) -> f32 {
+    ce_column_generic(z, t, bias, scale)
 }
 
 /// See [`ce_column_generic`]; AVX2 code when the CPU has it. The three slices have the
 /// same length.
-pub(crate) fn ce_column(z: &mut [f32], t: &[f32], bias: &[f32]) -> f32 {
+pub(crate) fn ce_column(z: &mut [f32], t: &[f32], bias: &[f32], scale: f32) -> f32 {
     assert!(z.len() == t.len() && z.len() == bias.len());
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU supports the enabled features (checked just above).
-        return unsafe { ce_column_avx2(z, t, bias) };
+        return unsafe { ce_column_avx2(z, t, bias, scale) };
     }
-    ce_column_generic(z, t, bias)
+    ce_column_generic(z, t, bias, scale)
 }
 
 #[cfg(test)]

@@ -191,10 +191,7 @@ impl Network {
                             for jj in 0..b {
                                 let col = &mut rec[(b + jj) * d + r0..(b + jj) * d + r0 + n];
                                 let tc = &t[jj * d + r0..jj * d + r0 + n];
-                                l_gen += ce_column(col, tc, &bp[r0..r0 + n]);
-                                for (x, &tv) in col.iter_mut().zip(tc) {
-                                    *x = scale * (*x - tv);
-                                }
+                                l_gen += ce_column(col, tc, &bp[r0..r0 + n], scale);
                             }
                         }
                         let dzd = View::cols_of(&lo[0], b, b).sub_rows(r0, n);
