@@ -717,12 +717,87 @@ mod skinny {
             }
         }
 
+        /// Rows `i .. i + 8`, all N columns of C: blocks of 2 rows x N columns (2 N FMA
+        /// chains: 10 for the batch of 5, what Zen 2's FMA latency needs), the sums kept
+        /// in a stack buffer, then one [`hsum8`] per column, whose lanes are its 8 rows:
+        /// the same sums and roundings as [`dots_block`]`::<8, 1>` column by column.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        #[allow(clippy::needless_range_loop)]
+        unsafe fn dots_rows8<const N: usize>(g: &Gemm, i: usize) {
+            let (k, lda, ldb) = (g.k, g.rsa, g.csb);
+            let kc = k / 8 * 8;
+            let mask = lane_mask(k - kc);
+            let bc = |c: usize| g.b.wrapping_offset(c as isize * ldb);
+            let mut sums = [[_mm256_setzero_ps(); 8]; N];
+            for r0 in (0..8).step_by(2) {
+                let ar = |r: usize| g.a.wrapping_offset((i + r0 + r) as isize * lda);
+                let mut acc = [[_mm256_setzero_ps(); N]; 2];
+                let mut p = 0;
+                while p < kc {
+                    let av = [
+                        _mm256_loadu_ps(ar(0).wrapping_add(p)),
+                        _mm256_loadu_ps(ar(1).wrapping_add(p)),
+                    ];
+                    for c in 0..N {
+                        let bv = _mm256_loadu_ps(bc(c).wrapping_add(p));
+                        for r in 0..2 {
+                            acc[r][c] = _mm256_fmadd_ps(av[r], bv, acc[r][c]);
+                        }
+                    }
+                    p += 8;
+                }
+                if kc < k {
+                    let av = [
+                        _mm256_maskload_ps(ar(0).wrapping_add(kc), mask),
+                        _mm256_maskload_ps(ar(1).wrapping_add(kc), mask),
+                    ];
+                    for c in 0..N {
+                        let bv = _mm256_maskload_ps(bc(c).wrapping_add(kc), mask);
+                        for r in 0..2 {
+                            acc[r][c] = _mm256_fmadd_ps(av[r], bv, acc[r][c]);
+                        }
+                    }
+                }
+                for (r, accr) in acc.iter().enumerate() {
+                    for c in 0..N {
+                        sums[c][r0 + r] = accr[c];
+                    }
+                }
+            }
+            // Lane l of hsum8's result is flat[[0, 2, 4, 6, 1, 3, 5, 7][l]]: row l.
+            const ORDER: [usize; 8] = [0, 2, 4, 6, 1, 3, 5, 7];
+            for (c, sc) in sums.iter().enumerate() {
+                let mut flat = [_mm256_setzero_ps(); 8];
+                for (l, &q) in ORDER.iter().enumerate() {
+                    flat[q] = sc[l];
+                }
+                let s = _mm256_mul_ps(hsum8(&flat), _mm256_set1_ps(g.alpha));
+                let cp = g.c.wrapping_offset(c as isize * g.ldc).wrapping_add(i);
+                let out = if g.beta == 0.0 {
+                    s
+                } else {
+                    _mm256_add_ps(
+                        s,
+                        _mm256_mul_ps(_mm256_loadu_ps(cp), _mm256_set1_ps(g.beta)),
+                    )
+                };
+                _mm256_storeu_ps(cp, out);
+            }
+        }
+
         /// The dot kernel: C (m x N) = alpha A B + beta C, `csa` = 1, `rsb` = 1. Blocks of
         /// 8 rows: 4 rows x 2 columns per pair of columns, 8 rows x 1 for an odd last one;
         /// the last `m % 8` rows one at a time.
         #[target_feature(enable = "avx2,fma")]
         pub(super) unsafe fn dots<const N: usize>(g: &Gemm) {
             let mut i = 0;
+            if N == 5 {
+                while i + 8 <= g.m {
+                    dots_rows8::<N>(g, i);
+                    i += 8;
+                }
+            }
             while i + 8 <= g.m {
                 let mut j = 0;
                 while j + 2 <= N {
@@ -1356,6 +1431,30 @@ mod tests {
                     assert!(bits(&c1) == bits(&c2), "C {m} {k} {n} {nb}");
                     assert!(bits(&z1) == bits(&z2), "Z {m} {k} {n} {nb}");
                 }
+            }
+        }
+    }
+
+    /// The dot kernel's blocks do not change any result: 5 columns at once (2 x 5
+    /// blocks) equal 5 single-column products (8 x 1 blocks), bit for bit.
+    #[test]
+    fn dot_kernel_blocks_are_bit_identical() {
+        let f = |r: usize, c: usize, s: f32, o: usize| {
+            DMatrix::from_fn(r, c, |i, j| ((i * 7 + j * 13 + o) % 17) as f32 * s - 0.3)
+        };
+        for &(m, k) in &[(7424usize, 79usize), (64, 64), (13, 7), (40, 130), (16, 9)] {
+            for &beta in &[0.0f32, 1.0, 0.5] {
+                let (at, b) = (f(k, m, 0.1, 1), f(k, 5, 0.05, 2));
+                let c0 = f(m, 5, 0.2, 3);
+                let mut c5 = c0.clone();
+                gemm(0.7, View::of(&at).t(), View::of(&b), beta, &mut c5);
+                let mut c1 = c0.clone();
+                for j in 0..5 {
+                    let v = View::cols_of(&b, j, 1);
+                    gemm_block(0.7, View::of(&at).t(), v, beta, &mut c1, 0, j);
+                }
+                let bits = |m: &DMatrix<f32>| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert!(bits(&c5) == bits(&c1), "dots {m} {k} beta {beta}");
             }
         }
     }
