@@ -321,7 +321,10 @@ fn presets_reach_results_json_and_repeat() {
     assert_eq!(radae[1]["replay_steps"], 2);
     assert_eq!(radae[1]["replay_images"], 32);
     assert!((radae[1]["replay_rate"].as_f64().unwrap() - 0.5).abs() < 1e-6);
-    assert_eq!(learners[1][1]["replay_steps"], 0, "LR keeps no pool to replay");
+    assert_eq!(
+        learners[1][1]["replay_steps"], 0,
+        "LR keeps no pool to replay"
+    );
     assert!((learners[1][1]["learning_rate"].as_f64().unwrap() - 0.001).abs() < 1e-9);
     let checked: u64 = dense["runs"]
         .as_array()

@@ -196,16 +196,16 @@ mod skinny {
 
     /// Column count dispatch to a const generic (1..=8).
     macro_rules! by_n {
-        ($n:expr, $($f:ident)::+, $g:expr) => {
+        ($n:expr, $($f:ident)::+, $($g:expr),+) => {
             match $n {
-                1 => $($f)::+::<1>($g),
-                2 => $($f)::+::<2>($g),
-                3 => $($f)::+::<3>($g),
-                4 => $($f)::+::<4>($g),
-                5 => $($f)::+::<5>($g),
-                6 => $($f)::+::<6>($g),
-                7 => $($f)::+::<7>($g),
-                _ => $($f)::+::<8>($g),
+                1 => $($f)::+::<1>($($g),+),
+                2 => $($f)::+::<2>($($g),+),
+                3 => $($f)::+::<3>($($g),+),
+                4 => $($f)::+::<4>($($g),+),
+                5 => $($f)::+::<5>($($g),+),
+                6 => $($f)::+::<6>($($g),+),
+                7 => $($f)::+::<7>($($g),+),
+                _ => $($f)::+::<8>($($g),+),
             }
         };
     }
@@ -368,15 +368,23 @@ mod skinny {
         use std::arch::x86_64::*;
 
         /// Rows of C one pass of the column kernel keeps (in a stack buffer) while it
-        /// sweeps blocks of `KB` columns of A: each block (KB x 64 rows x 4 bytes = 16 KB)
-        /// is read from memory once and then from L1 by the other row tiles.
-        const PANEL: usize = 64;
-        const KB: usize = 64;
+        /// sweeps blocks of columns of A: each block (about `BLOCK_BYTES`) is read from
+        /// memory once and then from L1 by the other row tiles. 128 rows, so the layer
+        /// sizes the controller reaches (64 to about 100 neurons) are one panel: a second
+        /// panel would sweep the whole of A again for its few rows.
+        const PANEL: usize = 128;
+        const BLOCK_BYTES: usize = 16 * 1024;
+
+        /// Columns of A per block for a panel of `rows` rows: a multiple of 8, 16 to 64.
+        #[inline]
+        fn block_cols(rows: usize) -> usize {
+            (BLOCK_BYTES / (4 * rows.max(1)) / 8 * 8).clamp(16, 64)
+        }
 
         /// Lane mask selecting the first `n < 8` lanes, for maskload / maskstore.
         #[inline]
         #[target_feature(enable = "avx2")]
-        unsafe fn lane_mask(n: usize) -> __m256i {
+        pub(super) unsafe fn lane_mask(n: usize) -> __m256i {
             let idx = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
             _mm256_cmpgt_epi32(_mm256_set1_epi32(n as i32), idx)
         }
@@ -394,17 +402,18 @@ mod skinny {
 
         /// `c <- alpha x + beta c` on 8 lanes (the first few when `masked`), as one
         /// multiply and one FMA; for beta = 1 the FMA is an addition (the same rounding,
-        /// and it runs beside the FMAs instead of on their pipes).
+        /// and it runs beside the FMAs instead of on their pipes). Returns the value
+        /// written (in the masked lanes; the others are unspecified).
         #[inline]
         #[target_feature(enable = "avx2,fma")]
-        unsafe fn store(
+        pub(super) unsafe fn store(
             c: *mut f32,
             x: __m256,
             alpha: f32,
             beta: f32,
             masked: bool,
             mask: __m256i,
-        ) {
+        ) -> __m256 {
             let ax = _mm256_mul_ps(x, _mm256_set1_ps(alpha));
             let out = if beta == 0.0 {
                 ax
@@ -418,6 +427,32 @@ mod skinny {
             } else {
                 _mm256_storeu_ps(c, out);
             }
+            out
+        }
+
+        /// [`store`] of the lanes in `mask` by a full 8-lane load and store: the other
+        /// lanes are written back as they were. All 8 floats at `c` must be valid to
+        /// read and write. Returns the value written in the lanes of `mask`.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn store_blend(
+            c: *mut f32,
+            x: __m256,
+            alpha: f32,
+            beta: f32,
+            mask: __m256i,
+        ) -> __m256 {
+            let old = _mm256_loadu_ps(c);
+            let ax = _mm256_mul_ps(x, _mm256_set1_ps(alpha));
+            let out = if beta == 0.0 {
+                ax
+            } else if beta == 1.0 {
+                _mm256_add_ps(old, ax)
+            } else {
+                _mm256_fmadd_ps(old, _mm256_set1_ps(beta), ax)
+            };
+            _mm256_storeu_ps(c, _mm256_blendv_ps(old, out, _mm256_castsi256_ps(mask)));
+            out
         }
 
         /// The sum of the 8 lanes: `((v0 + v4) + (v2 + v6)) + ((v1 + v5) + (v3 + v7))`.
@@ -460,7 +495,11 @@ mod skinny {
         }
 
         /// Rows `r0 .. r0 + min(rows, 8 V)` of C (its vectors `v0..v0 + V` of `acc`), all N
-        /// columns, accumulated over columns `p0..p1` of A onto the sums in `acc`.
+        /// columns, accumulated over columns `p0..p1` of A onto the sums in `acc`. Only the
+        /// last vector may be partial (`rows > 8 (V - 1)`). It is then loaded in full
+        /// where that stays inside A (every column but A's last, `csa` >= 8: the extra
+        /// lanes are the next column's first rows or padding, and their sums are never
+        /// stored), masked otherwise (a masked load costs more than a plain one).
         #[inline]
         #[target_feature(enable = "avx2,fma")]
         unsafe fn cols_tile<const N: usize, const V: usize>(
@@ -471,17 +510,44 @@ mod skinny {
             acc: &mut [[__m256; PANEL / 8]; N],
             v0: usize,
         ) {
-            let masked = rows < 8 * V;
-            let mask = lane_mask(rows.min(7));
+            let last = rows - 8 * (V - 1);
+            let masked = last < 8;
+            let mask = lane_mask(last.min(7));
             let mut t = [[_mm256_setzero_ps(); V]; N];
             for (tj, accj) in t.iter_mut().zip(acc.iter()) {
                 tj.copy_from_slice(&accj[v0..v0 + V]);
             }
+            // Columns p0..pm with plain loads, pm..p1 with the last vector masked.
+            let pm = if !masked {
+                p1
+            } else if g.csa >= 8 {
+                p1.min(g.k - 1).max(p0)
+            } else {
+                p0
+            };
+            cols_steps::<N, V, false>(g, r0, (p0, pm), mask, &mut t);
+            cols_steps::<N, V, true>(g, r0, (pm, p1), mask, &mut t);
+            for (tj, accj) in t.iter().zip(acc.iter_mut()) {
+                accj[v0..v0 + V].copy_from_slice(tj);
+            }
+        }
+
+        /// The FMAs of [`cols_tile`] over columns `p0..p1` of A, the last vector loaded
+        /// with `mask` when `MASKED`.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn cols_steps<const N: usize, const V: usize, const MASKED: bool>(
+            g: &Gemm,
+            r0: usize,
+            (p0, p1): (usize, usize),
+            mask: __m256i,
+            t: &mut [[__m256; V]; N],
+        ) {
             for p in p0..p1 {
                 let ap = g.a.wrapping_offset(p as isize * g.csa).wrapping_add(r0);
                 let mut col = [_mm256_setzero_ps(); V];
                 for (v, cv) in col.iter_mut().enumerate() {
-                    *cv = load(ap.wrapping_add(8 * v), masked, mask);
+                    *cv = load(ap.wrapping_add(8 * v), MASKED && v + 1 == V, mask);
                 }
                 let bp = g.b.wrapping_offset(p as isize * g.rsb);
                 for (j, tj) in t.iter_mut().enumerate() {
@@ -491,15 +557,12 @@ mod skinny {
                     }
                 }
             }
-            for (tj, accj) in t.iter().zip(acc.iter_mut()) {
-                accj[v0..v0 + V].copy_from_slice(tj);
-            }
         }
 
-        /// The column kernel: C (m x N) = alpha A B + beta C, `rsa` = 1. Panels of 64
-        /// rows; in each, blocks of KB columns of A swept by tiles of 16 rows (8 when
-        /// N > 5, so the tile stays in registers), the sums kept in a stack buffer
-        /// between blocks.
+        /// The column kernel: C (m x N) = alpha A B + beta C, `rsa` = 1. Panels of up to
+        /// 128 rows; in each, blocks of [`block_cols`] columns of A swept by tiles of 16
+        /// rows (8 when N > 5, so the tile stays in registers; the last tile may be
+        /// partial), the sums kept in a stack buffer between blocks.
         #[target_feature(enable = "avx2,fma")]
         pub(super) unsafe fn cols<const N: usize>(g: &Gemm) {
             const { assert!(N >= 1 && N <= 8) };
@@ -507,14 +570,21 @@ mod skinny {
             let mut r0 = 0usize;
             while r0 < g.m {
                 let rows = PANEL.min(g.m - r0);
+                let kb = block_cols(rows);
                 let mut acc = [[_mm256_setzero_ps(); PANEL / 8]; N];
                 let mut p0 = 0;
                 while p0 < g.k {
-                    let p1 = (p0 + KB).min(g.k);
+                    let p1 = (p0 + kb).min(g.k);
                     let mut v = 0;
                     if wide {
+                        // (Full tiles with a constant row count: the masks fold away.)
                         while 8 * (v + 2) <= rows {
                             cols_tile::<N, 2>(g, r0 + 8 * v, 16, (p0, p1), &mut acc, v);
+                            v += 2;
+                        }
+                        if 8 * (v + 1) < rows {
+                            let n = rows - 8 * v;
+                            cols_tile::<N, 2>(g, r0 + 8 * v, n, (p0, p1), &mut acc, v);
                             v += 2;
                         }
                     }
@@ -647,12 +717,87 @@ mod skinny {
             }
         }
 
+        /// Rows `i .. i + 8`, all N columns of C: blocks of 2 rows x N columns (2 N FMA
+        /// chains: 10 for the batch of 5, what Zen 2's FMA latency needs), the sums kept
+        /// in a stack buffer, then one [`hsum8`] per column, whose lanes are its 8 rows:
+        /// the same sums and roundings as [`dots_block`]`::<8, 1>` column by column.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        #[allow(clippy::needless_range_loop)]
+        unsafe fn dots_rows8<const N: usize>(g: &Gemm, i: usize) {
+            let (k, lda, ldb) = (g.k, g.rsa, g.csb);
+            let kc = k / 8 * 8;
+            let mask = lane_mask(k - kc);
+            let bc = |c: usize| g.b.wrapping_offset(c as isize * ldb);
+            let mut sums = [[_mm256_setzero_ps(); 8]; N];
+            for r0 in (0..8).step_by(2) {
+                let ar = |r: usize| g.a.wrapping_offset((i + r0 + r) as isize * lda);
+                let mut acc = [[_mm256_setzero_ps(); N]; 2];
+                let mut p = 0;
+                while p < kc {
+                    let av = [
+                        _mm256_loadu_ps(ar(0).wrapping_add(p)),
+                        _mm256_loadu_ps(ar(1).wrapping_add(p)),
+                    ];
+                    for c in 0..N {
+                        let bv = _mm256_loadu_ps(bc(c).wrapping_add(p));
+                        for r in 0..2 {
+                            acc[r][c] = _mm256_fmadd_ps(av[r], bv, acc[r][c]);
+                        }
+                    }
+                    p += 8;
+                }
+                if kc < k {
+                    let av = [
+                        _mm256_maskload_ps(ar(0).wrapping_add(kc), mask),
+                        _mm256_maskload_ps(ar(1).wrapping_add(kc), mask),
+                    ];
+                    for c in 0..N {
+                        let bv = _mm256_maskload_ps(bc(c).wrapping_add(kc), mask);
+                        for r in 0..2 {
+                            acc[r][c] = _mm256_fmadd_ps(av[r], bv, acc[r][c]);
+                        }
+                    }
+                }
+                for (r, accr) in acc.iter().enumerate() {
+                    for c in 0..N {
+                        sums[c][r0 + r] = accr[c];
+                    }
+                }
+            }
+            // Lane l of hsum8's result is flat[[0, 2, 4, 6, 1, 3, 5, 7][l]]: row l.
+            const ORDER: [usize; 8] = [0, 2, 4, 6, 1, 3, 5, 7];
+            for (c, sc) in sums.iter().enumerate() {
+                let mut flat = [_mm256_setzero_ps(); 8];
+                for (l, &q) in ORDER.iter().enumerate() {
+                    flat[q] = sc[l];
+                }
+                let s = _mm256_mul_ps(hsum8(&flat), _mm256_set1_ps(g.alpha));
+                let cp = g.c.wrapping_offset(c as isize * g.ldc).wrapping_add(i);
+                let out = if g.beta == 0.0 {
+                    s
+                } else {
+                    _mm256_add_ps(
+                        s,
+                        _mm256_mul_ps(_mm256_loadu_ps(cp), _mm256_set1_ps(g.beta)),
+                    )
+                };
+                _mm256_storeu_ps(cp, out);
+            }
+        }
+
         /// The dot kernel: C (m x N) = alpha A B + beta C, `csa` = 1, `rsb` = 1. Blocks of
         /// 8 rows: 4 rows x 2 columns per pair of columns, 8 rows x 1 for an odd last one;
         /// the last `m % 8` rows one at a time.
         #[target_feature(enable = "avx2,fma")]
         pub(super) unsafe fn dots<const N: usize>(g: &Gemm) {
             let mut i = 0;
+            if N == 5 {
+                while i + 8 <= g.m {
+                    dots_rows8::<N>(g, i);
+                    i += 8;
+                }
+            }
             while i + 8 <= g.m {
                 let mut j = 0;
                 while j + 2 <= N {
@@ -672,22 +817,29 @@ mod skinny {
         }
 
         /// Rows `r0 .. r0 + min(rows, 8 V)`, columns `j0 .. j0 + NC` of the rank update.
+        /// Only the last vector may be partial (`rows > 8 (V - 1)`). Its store is a full
+        /// 8-lane store of C's old values blended with the new ones where that stays
+        /// inside C (not C's last column, `ldc` >= 8: the extra lanes are the next
+        /// column's first rows or padding, written back unchanged), a masked store
+        /// otherwise (`vmaskmovps` stores are slow on AMD cores). Returns the new values
+        /// of C (unspecified in the lanes past `rows`).
         #[inline]
         #[target_feature(enable = "avx2,fma")]
-        unsafe fn rank_tile<const NC: usize, const V: usize>(
+        pub(super) unsafe fn rank_tile<const NC: usize, const V: usize>(
             g: &Gemm,
             r0: usize,
             rows: usize,
             j0: usize,
-        ) {
-            let masked = rows < 8 * V;
-            let mask = lane_mask(rows.min(7));
+        ) -> [[__m256; V]; NC] {
+            let last = rows - 8 * (V - 1);
+            let masked = last < 8;
+            let mask = lane_mask(last.min(7));
             let mut acc = [[_mm256_setzero_ps(); V]; NC];
             for p in 0..g.k {
                 let ap = g.a.wrapping_offset(p as isize * g.csa).wrapping_add(r0);
                 let mut col = [_mm256_setzero_ps(); V];
                 for (v, cv) in col.iter_mut().enumerate() {
-                    *cv = load(ap.wrapping_add(8 * v), masked, mask);
+                    *cv = load(ap.wrapping_add(8 * v), masked && v + 1 == V, mask);
                 }
                 let bp =
                     g.b.wrapping_offset(p as isize * g.rsb + j0 as isize * g.csb);
@@ -698,29 +850,39 @@ mod skinny {
                     }
                 }
             }
-            for (j, accj) in acc.iter().enumerate() {
+            for (j, accj) in acc.iter_mut().enumerate() {
                 let cj =
                     g.c.wrapping_offset((j0 + j) as isize * g.ldc)
                         .wrapping_add(r0);
-                for (v, &x) in accj.iter().enumerate() {
-                    store(cj.wrapping_add(8 * v), x, g.alpha, g.beta, masked, mask);
+                let blend_ok = g.ldc >= 8 && j0 + j + 1 < g.n;
+                for (v, x) in accj.iter_mut().enumerate() {
+                    let cv = cj.wrapping_add(8 * v);
+                    *x = if masked && v + 1 == V && blend_ok {
+                        store_blend(cv, *x, g.alpha, g.beta, mask)
+                    } else {
+                        store(cv, *x, g.alpha, g.beta, masked && v + 1 == V, mask)
+                    };
                 }
             }
+            acc
         }
 
-        /// Columns `j0 .. j0 + NC` of the rank update, every row.
+        /// Columns `j0 .. j0 + NC` of the rank update, every row: tiles of 16 rows, the
+        /// last one partial.
         #[inline]
         #[target_feature(enable = "avx2,fma")]
         unsafe fn rank_cols<const NC: usize>(g: &Gemm, j0: usize) {
+            // (The full tiles with a constant row count: the masks fold away.)
             let mut r0 = 0;
             while r0 + 16 <= g.m {
                 rank_tile::<NC, 2>(g, r0, 16, j0);
                 r0 += 16;
             }
-            while r0 < g.m {
-                let n = (g.m - r0).min(8);
-                rank_tile::<NC, 1>(g, r0, n, j0);
-                r0 += n;
+            let rest = g.m - r0;
+            if rest > 8 {
+                rank_tile::<NC, 2>(g, r0, rest, j0);
+            } else if rest > 0 {
+                rank_tile::<NC, 1>(g, r0, rest, j0);
             }
         }
 
@@ -741,6 +903,119 @@ mod skinny {
                 _ => {}
             }
         }
+    }
+
+    /// The rank update of [`simd::rank`] (C m x n, m <= 128) followed by the column
+    /// kernel's product `Z = C X` with the updated C (X: n x NB, element (p, j) at
+    /// `x + p rsx + j csx`; Z column-major, column stride `ldz`), in one sweep over C.
+    #[derive(Clone, Copy)]
+    pub(super) struct Then {
+        pub x: *const f32,
+        pub rsx: isize,
+        pub csx: isize,
+        pub z: *mut f32,
+        pub ldz: isize,
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    mod fused {
+        use super::{Gemm, Then};
+        use std::arch::x86_64::*;
+
+        /// Z's sums: 16 vectors (128 rows) per column.
+        type Sums<const NB: usize> = [[__m256; 16]; NB];
+
+        /// Columns `j0 .. j0 + NC` of the rank update, every row, each tile's new values
+        /// then added into Z's sums (`e`): per sum, one FMA per column of C, in column
+        /// order, as the column kernel's chain over A's columns.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn cols<const NC: usize, const NB: usize>(
+            g: &Gemm,
+            t: &Then,
+            j0: usize,
+            e: &mut Sums<NB>,
+        ) {
+            #[inline(always)]
+            unsafe fn add<const NC: usize, const V: usize, const NB: usize>(
+                new: &[[__m256; V]; NC],
+                t: &Then,
+                j0: usize,
+                e: &mut Sums<NB>,
+                v0: usize,
+            ) {
+                let mut s = [[_mm256_setzero_ps(); V]; NB];
+                for (b, sb) in s.iter_mut().enumerate() {
+                    sb.copy_from_slice(&e[b][v0..v0 + V]);
+                }
+                for (j, nj) in new.iter().enumerate() {
+                    let xp = t.x.wrapping_offset((j0 + j) as isize * t.rsx);
+                    for (b, sb) in s.iter_mut().enumerate() {
+                        let xv = _mm256_set1_ps(*xp.wrapping_offset(b as isize * t.csx));
+                        for v in 0..V {
+                            sb[v] = _mm256_fmadd_ps(nj[v], xv, sb[v]);
+                        }
+                    }
+                }
+                for (b, sb) in s.iter().enumerate() {
+                    e[b][v0..v0 + V].copy_from_slice(sb);
+                }
+            }
+            let mut r0 = 0;
+            while r0 + 16 <= g.m {
+                let new = super::simd::rank_tile::<NC, 2>(g, r0, 16, j0);
+                add::<NC, 2, NB>(&new, t, j0, e, r0 / 8);
+                r0 += 16;
+            }
+            let rest = g.m - r0;
+            if rest > 8 {
+                let new = super::simd::rank_tile::<NC, 2>(g, r0, rest, j0);
+                add::<NC, 2, NB>(&new, t, j0, e, r0 / 8);
+            } else if rest > 0 {
+                let new = super::simd::rank_tile::<NC, 1>(g, r0, rest, j0);
+                add::<NC, 1, NB>(&new, t, j0, e, r0 / 8);
+            }
+        }
+
+        /// See [`Then`]; `g.m <= 128`. Z is written as the column kernel writes it
+        /// (alpha 1, beta 0).
+        #[target_feature(enable = "avx2,fma")]
+        pub(in super::super) unsafe fn rank_then_cols<const NB: usize>(g: &Gemm, t: &Then) {
+            debug_assert!(g.m <= 128);
+            let mut e = [[_mm256_setzero_ps(); 16]; NB];
+            let mut j = 0;
+            while j + 5 <= g.n {
+                cols::<5, NB>(g, t, j, &mut e);
+                j += 5;
+            }
+            match g.n - j {
+                4 => cols::<4, NB>(g, t, j, &mut e),
+                3 => cols::<3, NB>(g, t, j, &mut e),
+                2 => cols::<2, NB>(g, t, j, &mut e),
+                1 => cols::<1, NB>(g, t, j, &mut e),
+                _ => {}
+            }
+            for (b, eb) in e.iter().enumerate() {
+                let zb = t.z.wrapping_offset(b as isize * t.ldz);
+                for (v, &x) in eb.iter().enumerate().take(g.m.div_ceil(8)) {
+                    let n = (g.m - 8 * v).min(8);
+                    let mask = super::simd::lane_mask(n.min(7));
+                    super::simd::store(zb.wrapping_add(8 * v), x, 1.0, 0.0, n < 8, mask);
+                }
+            }
+        }
+    }
+
+    /// [`fused::rank_then_cols`] when the CPU has AVX2 + FMA and `NB = n_x <= 8`, `g.m
+    /// <= 128`; returns false (nothing done) otherwise.
+    pub(super) unsafe fn rank_then_cols(g: &Gemm, t: &Then, n_x: usize) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if has_simd() && g.m <= 128 && (1..=8).contains(&n_x) {
+            by_n!(n_x, fused::rank_then_cols, g, t);
+            return true;
+        }
+        let _ = (g, t, n_x);
+        false
     }
 
     /// The three kernels, for the tests.
@@ -816,6 +1091,80 @@ mod skinny {
     }
 }
 
+/// The weight update `C = alpha A B + beta C` (inner dimension <= 16) followed by the
+/// next step's encoder product with the updated C, `Z[.., z0..z0 + X.cols] = C X`: the
+/// same results, bit for bit, as `gemm(alpha, a, b, beta, c)` then `gemm_block(1.0,
+/// View::of(c), x, 0.0, z, 0, z0)`, but in one sweep over C when those two calls would
+/// take the AVX2 rank and column kernels (C of 16..=128 rows, X of at most 8 columns):
+/// each tile of C, once updated, is multiplied into Z's sums while still in registers,
+/// every sum keeping the column kernel's chain of FMAs in the order of C's columns.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn gemm_then(
+    alpha: f32,
+    a: View<'_>,
+    b: View<'_>,
+    beta: f32,
+    c: &mut DMatrix<f32>,
+    x: View<'_>,
+    z: &mut DMatrix<f32>,
+    z0: usize,
+) {
+    let (m, k, n, nb) = (a.rows, a.cols, b.cols, x.cols);
+    let fusable = a.rs == 1
+        && (1..=16).contains(&k)
+        && (16..=128).contains(&m)
+        && n >= 16
+        && (1..=8).contains(&nb);
+    if fusable {
+        assert_eq!(a.cols, b.rows, "gemm_then: inner dimensions differ");
+        assert!(
+            m == c.nrows() && n == c.ncols(),
+            "gemm_then: C of the wrong size"
+        );
+        assert_eq!(x.rows, n, "gemm_then: X of the wrong size");
+        assert!(
+            z.nrows() == m && z0 + nb <= z.ncols(),
+            "gemm_then: Z of the wrong size"
+        );
+        a.check();
+        b.check();
+        x.check();
+        let ldz = z.nrows() as isize;
+        // SAFETY: the views were bounds-checked above; `c` and `z` are exclusively
+        // borrowed (so alias no view) and the written blocks lie inside them.
+        let done = unsafe {
+            let g = skinny::Gemm {
+                m,
+                k,
+                n,
+                alpha,
+                beta,
+                a: a.data.as_ptr().add(a.offset),
+                rsa: a.rs,
+                csa: a.cs,
+                b: b.data.as_ptr().add(b.offset),
+                rsb: b.rs,
+                csb: b.cs,
+                c: c.as_mut_slice().as_mut_ptr(),
+                ldc: m as isize,
+            };
+            let t = skinny::Then {
+                x: x.data.as_ptr().add(x.offset),
+                rsx: x.rs,
+                csx: x.cs,
+                z: z.as_mut_slice()[z0 * m..].as_mut_ptr(),
+                ldz,
+            };
+            skinny::rank_then_cols(&g, &t, nb)
+        };
+        if done {
+            return;
+        }
+    }
+    gemm(alpha, a, b, beta, c);
+    gemm_block(1.0, View::of(c), x, 0.0, z, 0, z0);
+}
+
 /// `C = alpha * A * B + beta * C`.
 pub(crate) fn gemm(alpha: f32, a: View<'_>, b: View<'_>, beta: f32, c: &mut DMatrix<f32>) {
     assert_eq!(a.rows, c.nrows(), "gemm: row counts differ");
@@ -889,10 +1238,11 @@ pub(crate) fn ce_logit(z: f32, t: f32) -> (f32, f32) {
     (loss, s)
 }
 
-/// Reconstruction pass over one column: `z <- sig(z + bias)` in place, returning the
-/// summed cross-entropy against `t`. Sixteen partial sums, so the loop vectorises.
+/// Reconstruction pass over one column: with `p = sig(z + bias)`, `z <- scale (p - t)`
+/// in place (the decoder's delta), returning the summed cross-entropy against `t`.
+/// Sixteen partial sums, so the loop vectorises.
 #[inline(always)]
-fn ce_column_generic(z: &mut [f32], t: &[f32], bias: &[f32]) -> f32 {
+fn ce_column_generic(z: &mut [f32], t: &[f32], bias: &[f32], scale: f32) -> f32 {
     let mut acc = [0f32; 16];
     let n = z.len() / 16 * 16;
     for ((zc, tc), bc) in z[..n]
@@ -903,34 +1253,34 @@ fn ce_column_generic(z: &mut [f32], t: &[f32], bias: &[f32]) -> f32 {
         for l in 0..16 {
             let (loss, p) = ce_logit(zc[l] + bc[l], tc[l]);
             acc[l] += loss;
-            zc[l] = p;
+            zc[l] = scale * (p - tc[l]);
         }
     }
     let mut s: f32 = acc.iter().sum();
     for ((zv, &tv), &bv) in z[n..].iter_mut().zip(&t[n..]).zip(&bias[n..]) {
         let (loss, p) = ce_logit(*zv + bv, tv);
         s += loss;
-        *zv = p;
+        *zv = scale * (p - tv);
     }
     s
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn ce_column_avx2(z: &mut [f32], t: &[f32], bias: &[f32]) -> f32 {
-    ce_column_generic(z, t, bias)
+unsafe fn ce_column_avx2(z: &mut [f32], t: &[f32], bias: &[f32], scale: f32) -> f32 {
+    ce_column_generic(z, t, bias, scale)
 }
 
 /// See [`ce_column_generic`]; AVX2 code when the CPU has it. The three slices have the
 /// same length.
-pub(crate) fn ce_column(z: &mut [f32], t: &[f32], bias: &[f32]) -> f32 {
+pub(crate) fn ce_column(z: &mut [f32], t: &[f32], bias: &[f32], scale: f32) -> f32 {
     assert!(z.len() == t.len() && z.len() == bias.len());
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU supports the enabled features (checked just above).
-        return unsafe { ce_column_avx2(z, t, bias) };
+        return unsafe { ce_column_avx2(z, t, bias, scale) };
     }
-    ce_column_generic(z, t, bias)
+    ce_column_generic(z, t, bias, scale)
 }
 
 #[cfg(test)]
@@ -1033,6 +1383,82 @@ mod tests {
         assert!((&c - &a * &b).abs().max() < 1e-4);
     }
 
+    /// The fused update-then-encoder equals the two calls bit for bit (and so keeps the
+    /// column kernel's FMA order), for row counts around the tiles and 1..=8 columns of X.
+    #[test]
+    fn gemm_then_equals_update_then_gemm() {
+        let f = |r: usize, c: usize, s: f32, o: usize| {
+            DMatrix::from_fn(r, c, |i, j| ((i * 7 + j * 13 + o) % 17) as f32 * s - 0.3)
+        };
+        for &(m, k, n) in &[
+            (79usize, 10usize, 7424usize),
+            (64, 10, 300),
+            (16, 3, 16),
+            (17, 16, 41),
+            (23, 7, 99),
+            (128, 10, 64),
+            (97, 1, 18),
+        ] {
+            for nb in 1..=8 {
+                for &beta in &[1.0f32, 0.5] {
+                    let (a, bt) = (f(m, k, 0.1, 1), f(n, k, 0.05, 2));
+                    let x = f(n, nb + 2, 0.02, 3);
+                    let c0 = f(m, n, 0.2, 4);
+                    let z0 = f(m, nb + 3, 1.0, 5);
+                    let (mut c1, mut z1) = (c0.clone(), z0.clone());
+                    gemm(-0.7, View::of(&a), View::of(&bt).t(), beta, &mut c1);
+                    gemm_block(
+                        1.0,
+                        View::of(&c1),
+                        View::cols_of(&x, 1, nb),
+                        0.0,
+                        &mut z1,
+                        0,
+                        2,
+                    );
+                    let (mut c2, mut z2) = (c0.clone(), z0.clone());
+                    gemm_then(
+                        -0.7,
+                        View::of(&a),
+                        View::of(&bt).t(),
+                        beta,
+                        &mut c2,
+                        View::cols_of(&x, 1, nb),
+                        &mut z2,
+                        2,
+                    );
+                    let bits = |m: &DMatrix<f32>| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert!(bits(&c1) == bits(&c2), "C {m} {k} {n} {nb}");
+                    assert!(bits(&z1) == bits(&z2), "Z {m} {k} {n} {nb}");
+                }
+            }
+        }
+    }
+
+    /// The dot kernel's blocks do not change any result: 5 columns at once (2 x 5
+    /// blocks) equal 5 single-column products (8 x 1 blocks), bit for bit.
+    #[test]
+    fn dot_kernel_blocks_are_bit_identical() {
+        let f = |r: usize, c: usize, s: f32, o: usize| {
+            DMatrix::from_fn(r, c, |i, j| ((i * 7 + j * 13 + o) % 17) as f32 * s - 0.3)
+        };
+        for &(m, k) in &[(7424usize, 79usize), (64, 64), (13, 7), (40, 130), (16, 9)] {
+            for &beta in &[0.0f32, 1.0, 0.5] {
+                let (at, b) = (f(k, m, 0.1, 1), f(k, 5, 0.05, 2));
+                let c0 = f(m, 5, 0.2, 3);
+                let mut c5 = c0.clone();
+                gemm(0.7, View::of(&at).t(), View::of(&b), beta, &mut c5);
+                let mut c1 = c0.clone();
+                for j in 0..5 {
+                    let v = View::cols_of(&b, j, 1);
+                    gemm_block(0.7, View::of(&at).t(), v, beta, &mut c1, 0, j);
+                }
+                let bits = |m: &DMatrix<f32>| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert!(bits(&c5) == bits(&c1), "dots {m} {k} beta {beta}");
+            }
+        }
+    }
+
     #[test]
     fn gemm_views_transpose_and_row_ranges() {
         let a = DMatrix::from_fn(3, 4, |i, j| (i * 4 + j) as f32);
@@ -1084,14 +1510,19 @@ mod timing {
     }
 
     /// The four W_1 sweeps of one step, in microseconds (`cargo test --release --lib
-    /// kernel_timings -- --ignored --nocapture`).
+    /// kernel_timings -- --ignored --nocapture`; `KT_H=79` for a bottom layer of 79
+    /// neurons instead of 64).
     #[test]
     #[ignore]
     fn kernel_timings() {
         let f = |r: usize, c: usize| {
             DMatrix::from_fn(r, c, |i, j| ((i * 7 + j * 13) % 17) as f32 * 0.01)
         };
-        let (h, d, b) = (64usize, 7424usize, 5usize);
+        let h: usize = std::env::var("KT_H")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(64);
+        let (d, b) = (7424usize, 5usize);
         let mut w = f(h, d);
         let x = f(d, 2 * b);
         let mut z = f(h, 2 * b);
@@ -1178,6 +1609,19 @@ mod timing {
                 &mut w,
             )
         });
+        let fused = time(reps, || {
+            gemm_then(
+                -1e-9,
+                View::cols_of(&g, 0, 2 * b),
+                View::cols_of(&x, 0, 2 * b).t(),
+                1.0,
+                &mut w,
+                View::cols_of(&x, 0, b),
+                &mut z,
+                0,
+            )
+        });
+        println!("upd + enc fused {fused:.1} us");
         let fl = (2 * h * d * b) as f64;
         println!(
             "enc {enc:.1} us ({:.1} GF/s), dec {dec:.1} ({:.1}), dG {dgt:.1} ({:.1}), upd {upd:.1} ({:.1})",
