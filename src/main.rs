@@ -271,6 +271,13 @@ struct ExperimentArgs {
     /// Images per replay minibatch (default 32).
     #[arg(long)]
     replay_images: Option<usize>,
+    /// Factor on RA-DAE's and SDAE's initial hidden-layer sizes (4: RA-DAE starts at
+    /// 256/192/128, SDAE's size; 1 in both methods).
+    #[arg(long)]
+    hidden_scale: Option<f32>,
+    /// RA-DAE's cap on a layer's size, which Increment does not pass (default 160).
+    #[arg(long)]
+    max_layer: Option<usize>,
     /// Bumps in a row after which the robot turns 180 degrees in place before deciding
     /// again (not in the paper; 0: never, retry for ever as Algorithm 1 would). Default 3.
     #[arg(long)]
@@ -346,6 +353,8 @@ fn experiment(a: ExperimentArgs) -> Result<(), String> {
             replay_steps: a.replay_steps,
             replay_rate: a.replay_rate,
             replay_images: a.replay_images,
+            hidden_scale: a.hidden_scale,
+            max_layer: a.max_layer,
         },
     };
     let res = radae_nav::experiment::run(&cfg, &a.out, !a.quiet)?;

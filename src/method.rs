@@ -171,6 +171,12 @@ pub struct Tuning {
     pub replay_rate: Option<f32>,
     /// Images per replay minibatch ([`LearnerConfig::replay_images`]).
     pub replay_images: Option<usize>,
+    /// Factor on the model's initial hidden-layer sizes ([`LearnerConfig::hidden`]; RA-DAE
+    /// and SDAE), rounded, at least 1 neuron. 4 gives RA-DAE 256/192/128, SDAE's size.
+    pub hidden_scale: Option<f32>,
+    /// RA-DAE's cap on a layer's size, which Increment does not pass
+    /// ([`LearnerConfig::max_layer`]; 160).
+    pub max_layer: Option<usize>,
 }
 
 impl Tuning {
@@ -205,6 +211,15 @@ impl Tuning {
         if let Some(v) = self.replay_images {
             p.replay_images = v;
         }
+        if let Some(f) = self.hidden_scale {
+            // A non-positive or NaN factor gives 0-neuron layers, which validation names.
+            for h in &mut p.hidden {
+                *h = (*h as f32 * f).round().max(0.0) as usize;
+            }
+        }
+        if let Some(v) = self.max_layer {
+            p.max_layer = v;
+        }
         if let Some(v) = self.lambda {
             p.lambda = v;
         }
@@ -223,6 +238,7 @@ impl Tuning {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::checked::Validate;
 
     #[test]
     fn presets_and_overrides() {
@@ -263,6 +279,29 @@ mod tests {
             (lr.learning_rate, lr.lambda),
             (0.02, LearnerConfig::lr().lambda)
         );
+        // The width: RA-DAE's 64/48/32 times 4 is 256/192/128; the cap is RA-DAE's own.
+        let w = Tuning {
+            hidden_scale: Some(4.0),
+            max_layer: Some(320),
+            ..Tuning::default()
+        };
+        let p = Method::Dense.learner_params(ModelKind::Radae, 3, &w);
+        assert_eq!((p.hidden.clone(), p.max_layer), (vec![256, 192, 128], 320));
+        let p = Method::Paper.learner_params(ModelKind::Sdae, 1, &w);
+        assert_eq!(p.hidden, vec![1024]);
+        let half = Tuning {
+            hidden_scale: Some(0.5),
+            ..Tuning::default()
+        };
+        let p = Method::Paper.learner_params(ModelKind::Radae, 3, &half);
+        assert_eq!(p.hidden, vec![32, 24, 16]);
+        // A factor that leaves no neuron is refused by name, not panicked on.
+        let zero = Tuning {
+            hidden_scale: Some(0.0),
+            ..Tuning::default()
+        };
+        let p = Method::Dense.learner_params(ModelKind::Radae, 3, &zero);
+        assert!(p.validate().is_err());
         assert_eq!("dense".parse(), Ok(Method::Dense));
         assert!("best".parse::<Method>().is_err());
     }

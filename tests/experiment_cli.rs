@@ -370,9 +370,19 @@ fn presets_reach_results_json_and_repeat() {
             "0.25",
             "--replay-images",
             "8",
+            "--hidden-scale",
+            "2",
+            "--max-layer",
+            "200",
         ],
     );
     let p = &o["learners"][0][1];
+    assert_eq!(
+        p["hidden"],
+        serde_json::json!([128, 96, 64]),
+        "--hidden-scale 2"
+    );
+    assert_eq!(p["max_layer"], 200);
     assert_eq!(
         (
             &p["iterations"],

@@ -399,7 +399,17 @@ fn write_settings(s: &mut String, res: &Results) {
     for (m, p) in &res.learners {
         let _ = writeln!(
             s,
-            "  {m}: learning rate {}, lambda {:.3e}, denoise steps {}, V2 {}, size cost {}, iterations {}, pool {} x B_{}, fine-tune {}, replay {} x {} images at {}",
+            "  {m}: hidden {}{}, learning rate {}, lambda {:.3e}, denoise steps {}, V2 {}, size cost {}, iterations {}, pool {} x B_{}, fine-tune {}, replay {} x {} images at {}",
+            p.hidden
+                .iter()
+                .map(|h| h.to_string())
+                .collect::<Vec<_>>()
+                .join("/"),
+            if p.kind == crate::learn::config::ModelKind::Radae {
+                format!(" (cap {})", p.max_layer)
+            } else {
+                String::new()
+            },
             p.learning_rate,
             p.lambda,
             p.denoise_steps,
