@@ -82,6 +82,11 @@ impl<'a> View<'a> {
         }
     }
 
+    /// The address of element (0, 0); dereferenced only after [`View::check`].
+    fn ptr(&self) -> *const f32 {
+        self.data.as_ptr().wrapping_add(self.offset)
+    }
+
     fn check(&self) {
         if self.rows > 0 && self.cols > 0 {
             let last = self.offset as isize
@@ -132,21 +137,7 @@ pub(crate) fn gemm_block(
     // inside their slices, non-negative strides); `c` is exclusively borrowed, so it
     // aliases neither `a` nor `b`, and the written block lies inside it.
     unsafe {
-        let g = skinny::Gemm {
-            m,
-            k,
-            n,
-            alpha,
-            beta,
-            a: a.data.as_ptr().add(a.offset),
-            rsa: a.rs,
-            csa: a.cs,
-            b: b.data.as_ptr().add(b.offset),
-            rsb: b.rs,
-            csb: b.cs,
-            c: cs.as_mut_ptr(),
-            ldc: csc,
-        };
+        let g = skinny::Gemm::of_views(alpha, a, b, beta, cs.as_mut_ptr(), csc);
         // The network's products are skinny (n = batch size <= 8 columns, or inner
         // dimension 2B <= 16): matrixmultiply would repack the big weight matrix on
         // every call, which costs more than the arithmetic. These three kernels read it
@@ -192,6 +183,36 @@ mod skinny {
         pub csb: isize,
         pub c: *mut f32,
         pub ldc: isize,
+    }
+
+    impl Gemm {
+        /// The descriptor of `C = alpha A B + beta C` for two views (their sizes, first
+        /// elements and strides) and C's block at `c` with column stride `ldc`. Building
+        /// it reads nothing; the kernels may run on it once both views passed their check.
+        pub(super) fn of_views(
+            alpha: f32,
+            a: super::View<'_>,
+            b: super::View<'_>,
+            beta: f32,
+            c: *mut f32,
+            ldc: isize,
+        ) -> Self {
+            Gemm {
+                m: a.rows,
+                k: a.cols,
+                n: b.cols,
+                alpha,
+                beta,
+                a: a.ptr(),
+                rsa: a.rs,
+                csa: a.cs,
+                b: b.ptr(),
+                rsb: b.rs,
+                csb: b.cs,
+                c,
+                ldc,
+            }
+        }
     }
 
     /// Column count dispatch to a const generic (1..=8).
@@ -1133,23 +1154,16 @@ pub(crate) fn gemm_then(
         // SAFETY: the views were bounds-checked above; `c` and `z` are exclusively
         // borrowed (so alias no view) and the written blocks lie inside them.
         let done = unsafe {
-            let g = skinny::Gemm {
-                m,
-                k,
-                n,
+            let g = skinny::Gemm::of_views(
                 alpha,
+                a,
+                b,
                 beta,
-                a: a.data.as_ptr().add(a.offset),
-                rsa: a.rs,
-                csa: a.cs,
-                b: b.data.as_ptr().add(b.offset),
-                rsb: b.rs,
-                csb: b.cs,
-                c: c.as_mut_slice().as_mut_ptr(),
-                ldc: m as isize,
-            };
+                c.as_mut_slice().as_mut_ptr(),
+                m as isize,
+            );
             let t = skinny::Then {
-                x: x.data.as_ptr().add(x.offset),
+                x: x.ptr(),
                 rsx: x.rs,
                 csx: x.cs,
                 z: z.as_mut_slice()[z0 * m..].as_mut_ptr(),
