@@ -244,7 +244,7 @@ impl Model {
             pools.b_ft.sample(n, &mut self.rng)
         };
         for b in src {
-            sgd(&mut self.net, &self.mean_f32, &self.cfg, b);
+            sgd_steps(&mut self.net, &self.mean_f32, &self.cfg, b, 1);
         }
     }
 
@@ -425,24 +425,14 @@ impl Model {
     }
 }
 
-/// One combined-objective step on a stored batch (every labelled head).
-fn sgd(net: &mut Network, mean: &[f32], cfg: &ValidLearnerConfig, batch: &PoolBatch) -> StepLoss {
-    net.combined_step(
-        mean,
-        batch.images.iter().map(|a| a.as_ref()),
-        &batch.labels.targets(),
-        cfg.learning_rate,
-        cfg.lambda,
-    )
-}
-
-/// `cfg.iterations` (at least 1) combined-objective steps on one stored batch; the first
-/// step's losses.
-fn sgd_iterations(
+/// `n` (at least 1) combined-objective steps on one stored batch (every labelled head);
+/// the first step's losses.
+fn sgd_steps(
     net: &mut Network,
     mean: &[f32],
     cfg: &ValidLearnerConfig,
     batch: &PoolBatch,
+    n: usize,
 ) -> StepLoss {
     net.combined_steps(
         mean,
@@ -450,7 +440,7 @@ fn sgd_iterations(
         &batch.labels.targets(),
         cfg.learning_rate,
         cfg.lambda,
-        cfg.iterations,
+        n,
     )
 }
 
@@ -490,7 +480,13 @@ impl Learner for Model {
             // The losses of the first pass are the ones the state and the reward see:
             // the error on data the network has not yet trained on.
             // (`iterations` steps on the batch, one call: see `Network::combined_steps`.)
-            let s = sgd_iterations(&mut self.net, &self.mean_f32, &self.cfg, b);
+            let s = sgd_steps(
+                &mut self.net,
+                &self.mean_f32,
+                &self.cfg,
+                b,
+                self.cfg.iterations,
+            );
             l_gen += s.l_gen as f64;
             l_disc += s.l_disc as f64;
         }
