@@ -172,7 +172,8 @@ pub struct Tuning {
     /// Images per replay minibatch ([`LearnerConfig::replay_images`]).
     pub replay_images: Option<usize>,
     /// Factor on the model's initial hidden-layer sizes ([`LearnerConfig::hidden`]; RA-DAE
-    /// and SDAE), rounded, at least 1 neuron. 4 gives RA-DAE 256/192/128, SDAE's size.
+    /// and SDAE), rounded; a layer left with no neuron is refused by validation. 4 gives
+    /// RA-DAE 256/192/128, about SDAE's size.
     pub hidden_scale: Option<f32>,
     /// RA-DAE's cap on a layer's size, which Increment does not pass
     /// ([`LearnerConfig::max_layer`]; 160).

@@ -400,11 +400,7 @@ fn write_settings(s: &mut String, res: &Results) {
         let _ = writeln!(
             s,
             "  {m}: hidden {}{}, learning rate {}, lambda {:.3e}, denoise steps {}, V2 {}, size cost {}, iterations {}, pool {} x B_{}, fine-tune {}, replay {} x {} images at {}",
-            p.hidden
-                .iter()
-                .map(|h| h.to_string())
-                .collect::<Vec<_>>()
-                .join("/"),
+            slashed(&p.hidden),
             if p.kind == crate::learn::config::ModelKind::Radae {
                 format!(" (cap {})", p.max_layer)
             } else {
@@ -424,6 +420,15 @@ fn write_settings(s: &mut String, res: &Results) {
             p.replay_rate.unwrap_or(p.learning_rate)
         );
     }
+}
+
+/// Layer sizes as `64/48/32` (empty without hidden layers).
+fn slashed(sizes: &[usize]) -> String {
+    sizes
+        .iter()
+        .map(|h| h.to_string())
+        .collect::<Vec<_>>()
+        .join("/")
 }
 
 /// The header and one row per model of the summary.
@@ -539,7 +544,6 @@ pub fn episodes_csv(res: &Results) -> String {
     );
     for r in &res.runs {
         for e in &r.rows {
-            let sizes: Vec<String> = e.layer_sizes.iter().map(|x| x.to_string()).collect();
             let _ = writeln!(
                 s,
                 "{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4},{:.3},{:.3},{:.4},{}",
@@ -553,7 +557,7 @@ pub fn episodes_csv(res: &Results) -> String {
                 e.probs[2],
                 e.bumped as u8,
                 e.adaptation,
-                sizes.join("/"),
+                slashed(&e.layer_sizes),
                 e.train_ms,
                 e.predict_ms,
                 e.pose[0],
