@@ -24,6 +24,10 @@ DEBS+=(python3-roslz4)
 # camera_node's ROS 1 test subscribes with rospy (tests/ros_support/camera_peer_ros1.py);
 # tests/ext_sim_ros1.rs's simulator is a rospy node (tests/ros_support/ext_sim_ros1.py).
 DEBS+=(python3-rospy)
+# The genuine ROS 2 venv (tests/ros2_venv.sh: rclpy wheels, the `ros2` CLI, rosidl generators)
+# needs Debian's Python 3.11 with venv and headers, and cmake/g++ for rosidl's typesupport; the
+# catkin build of msg/ needs message_generation (genmsg, gencpp, genpy).
+DEBS+=(python3-venv python3-dev cmake g++ make ros-message-generation python3-gencpp)
 missing=()
 for p in "${DEBS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -68,3 +72,6 @@ if ! command -v npm >/dev/null || ! command -v node >/dev/null; then
 fi
 node_major=$(node -p 'process.versions.node.split(".")[0]')
 [ "$node_major" -ge 20 ] || echo "install-test-deps: WARNING: Node.js $(node --version) is older than 20; tests/bag_foxglove.rs needs 20" >&2
+# ROS 2 Jazzy's own rclpy, rcl, rmw_fastrtps_cpp, `ros2` CLI and rosidl, in a venv
+# ($RADAE_ROS2_VENV, default /opt/radae_nav/ros2-jazzy): the genuine ROS 2 peer of the tests.
+bash "$(dirname "$0")/../tests/ros2_venv.sh"

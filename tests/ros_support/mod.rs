@@ -608,3 +608,58 @@ pub fn param_client(
         .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
         .collect())
 }
+
+/// The genuine ROS 2 Jazzy venv: rclpy 7.1.6 over rcl and rmw_fastrtps_cpp, the `ros2`
+/// command line and the rosidl generators, installed by tests/ros2_venv.sh from the vendored
+/// ros2-cli folder the test machine provides (../shared/vendor/ros2-cli):
+/// $RADAE_ROS2_VENV, default /opt/radae_nav/ros2-jazzy. Missing, it fails the test under CI
+/// ($CI set) and otherwise returns None after saying loudly that the test is skipped.
+pub fn ros2_venv() -> Option<PathBuf> {
+    let venv = PathBuf::from(
+        std::env::var("RADAE_ROS2_VENV").unwrap_or_else(|_| "/opt/radae_nav/ros2-jazzy".into()),
+    );
+    if venv.join("bin/ros2").exists() && venv.join("bin/python").exists() {
+        return Some(venv);
+    }
+    let msg = format!(
+        "the genuine ROS 2 venv is missing at {} (tests/ros2_venv.sh installs it from \
+         ../shared/vendor/ros2-cli)",
+        venv.display()
+    );
+    assert!(std::env::var_os("CI").is_none(), "{msg}");
+    eprintln!("SKIPPED: {msg}");
+    None
+}
+
+/// `program` (e.g. `ros2`, `python`) of the venv, with the environment a sourced ROS 2
+/// Jazzy shell has: AMENT_PREFIX_PATH (the wheels' share/ and ament index, after the
+/// `overlays`, e.g. a colcon install tree with our messages), PATH, PYTHONPATH and
+/// LD_LIBRARY_PATH of the overlays, RMW_IMPLEMENTATION=rmw_fastrtps_cpp, and logs under
+/// `log_dir`. Run it inside a network namespace ([`Netns`], [`rerun_in_netns`]).
+pub fn ros2_command(venv: &Path, program: &str, overlays: &[&Path], log_dir: &Path) -> Command {
+    let join = |paths: Vec<PathBuf>| std::env::join_paths(paths).unwrap();
+    let mut prefixes: Vec<PathBuf> = overlays.iter().map(|p| p.to_path_buf()).collect();
+    prefixes.push(venv.to_path_buf());
+    let mut path = vec![venv.join("bin")];
+    path.extend(std::env::split_paths(
+        &std::env::var_os("PATH").unwrap_or_default(),
+    ));
+    let py: Vec<PathBuf> = overlays
+        .iter()
+        .map(|p| p.join("lib/python3.11/site-packages"))
+        .collect();
+    let ld: Vec<PathBuf> = overlays.iter().map(|p| p.join("lib")).collect();
+    let mut c = Command::new(venv.join("bin").join(program));
+    c.env("AMENT_PREFIX_PATH", join(prefixes))
+        .env("PATH", join(path))
+        .env("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+        .env("ROS_LOG_DIR", log_dir)
+        .env("ROS_HOME", log_dir)
+        .env("PYTHONUNBUFFERED", "1")
+        .env_remove("ROS_VERSION")
+        .env_remove("PYTHONPATH");
+    if !py.is_empty() {
+        c.env("PYTHONPATH", join(py)).env("LD_LIBRARY_PATH", join(ld));
+    }
+    c
+}
