@@ -10,8 +10,8 @@
 //! `turn_stop_distance`, as the detector checks during the turn. Nothing else is learnt from
 //! the laser: it stays a bump sensor, now asked about three moves instead of one.
 
+use super::beams::{nearest_among, BaseBeam, Motion};
 use super::config::ValidSafetyConfig;
-use super::detector::{nearest_among, BaseBeam, Motion};
 use crate::action::{Action, NUM_ACTIONS};
 use crate::learn::Labels;
 use serde::{Deserialize, Serialize};
@@ -55,7 +55,7 @@ fn rotated(beams: &[BaseBeam], phi: f64) -> Vec<BaseBeam> {
 ///
 /// ```
 /// use radae_nav::safety::corridor::corridor_labels;
-/// use radae_nav::safety::detector::BaseBeam;
+/// use radae_nav::safety::beams::BaseBeam;
 /// use radae_nav::checked::Validate;
 /// use radae_nav::safety::SafetyConfig;
 /// let cfg = SafetyConfig::default().validate().unwrap();

@@ -11,9 +11,10 @@
 //! the recorded positions to the last safe position (pure pursuit on the robot's rear), then
 //! rotates back to the last safe heading.
 
+use super::beams::{Motion, Proximity};
 use super::config::ValidSafetyConfig;
 use super::control::{braking_speed, RateLimiter};
-use super::detector::{BumpEvent, Motion, Proximity};
+use super::detector::BumpEvent;
 use crate::action::Action;
 use crate::geometry::{normalize_angle, Pose2D, Twist};
 use crate::sensors::Odometry;

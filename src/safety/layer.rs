@@ -45,9 +45,10 @@
 //! assert!(matches!(layer.take_events()[0], SafetyEvent::MoveStarted { .. }));
 //! ```
 
+use super::beams::Motion;
 use super::config::ValidSafetyConfig;
 use super::control::RateLimiter;
-use super::detector::{BumpDetector, BumpEvent, Motion, ScanError, ScanReading};
+use super::detector::{BumpDetector, BumpEvent, ScanError, ScanReading};
 use super::diagnostics::Diagnostics;
 use super::executor::{MoveExecutor, MoveStatus, ReverseExecutor, ReverseFailure, ReverseStatus};
 use super::mux::{self, Source, TeleopInput};

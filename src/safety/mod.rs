@@ -20,6 +20,7 @@
 //! - [`diagnostics`]: counters for the node and the experiment logs.
 //! - [`layer`]: the facade, [`SafetyLayer`].
 
+pub mod beams;
 pub mod config;
 pub mod control;
 pub mod corridor;
@@ -30,9 +31,10 @@ pub mod layer;
 pub mod mux;
 pub mod watchdog;
 
+pub use beams::{BaseBeam, Motion, Proximity};
 pub use config::{SafetyConfig, SafetyConfigError, Sector, ValidSafetyConfig};
 pub use corridor::CorridorLabels;
-pub use detector::{BumpDetector, BumpEvent, Motion, Proximity, ScanError, ScanReading};
+pub use detector::{BumpDetector, BumpEvent, ScanError, ScanReading};
 pub use diagnostics::Diagnostics;
 pub use executor::{MoveExecutor, MoveStatus, ReverseExecutor, ReverseFailure, ReverseStatus};
 pub use layer::{CancelReason, SafetyEvent, SafetyLayer, SafetyState, ScanOutcome, StartError};
