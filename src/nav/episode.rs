@@ -32,16 +32,13 @@
 //! assert!(matches!(next, Next::Decide(ref imgs) if imgs.len() == 15));
 //! ```
 
-use super::navigator::{decision_images, Choice, EpisodeRecord, Navigator};
+use super::navigator::{decision_images, Choice, EpisodeRecord, Navigator, RECOVERY_TURN};
 use crate::learn::{Labels, Learner};
 use crate::preprocess::Observation;
 
 /// Frames a decision at a pose reached by a reverse (or at the start) is made from: one
 /// batch, 0.5 s at 10 Hz.
 pub const STILL_FRAMES: usize = 5;
-
-/// The recovery turn asked for when the robot seems trapped: half a turn in place.
-pub const RECOVERY_TURN: f64 = std::f64::consts::PI;
 
 /// Where the loop stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

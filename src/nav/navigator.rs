@@ -12,6 +12,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+/// The half turn in place that leaves a trap: the recovery after `trap_bumps` bumps in a
+/// row ([`super::episode`]) and the escape of the dense method (no head above mu1).
+pub const RECOVERY_TURN: f64 = std::f64::consts::PI;
+
 /// What labels a decision's images (README, "Dense self-supervision").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -332,7 +336,7 @@ impl Navigator {
         if escape {
             self.pending = None;
             self.escapes += 1;
-            return Choice::Escape(super::episode::RECOVERY_TURN);
+            return Choice::Escape(RECOVERY_TURN);
         }
         self.decide_from(probs, images);
         if let (Some(d), Supervision::Laser) = (self.pending.as_mut(), self.cfg.supervision) {
