@@ -16,7 +16,8 @@
 
 use super::geom::V2;
 use super::grid::Visit;
-use super::world::{Texture, World};
+use super::spec::Texture;
+use super::world::World;
 
 /// Camera model parameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -453,8 +454,8 @@ impl Lens {
 /// floor/ceiling depth and its attenuation, the sky colour, the height slope of face pixels.
 struct Shading {
     light: Light,
-    lit: super::world::Lighting,
-    floor_m: super::world::Material,
+    lit: super::spec::Lighting,
+    floor_m: super::spec::Material,
     floor_contrast: f32,
     floor_inv: f64,
     /// Exposure scales the scene; the sensor's noise is added after it and the sum is
@@ -486,7 +487,7 @@ impl Shading {
         let light = light_at(world, view.time);
         let lit = spec.lighting;
         let ceiling = spec.ceiling;
-        let sky = spec.sky.unwrap_or(super::world::Sky {
+        let sky = spec.sky.unwrap_or(super::spec::Sky {
             horizon: [200, 215, 230],
             zenith: [120, 160, 215],
         });

@@ -5,10 +5,7 @@
 //! error, so a map's errors come out in file order.
 
 use super::geom::{self, Circle, Segment, V2};
-use super::world::{
-    invalid, Material, ObstacleSpec, ShapeInfo, StartSpec, WallSpec, WorldError, WorldSpec,
-    WALL_CAP_RADIUS,
-};
+use super::spec::{invalid, Material, ObstacleSpec, StartSpec, WallSpec, WorldError, WorldSpec};
 use serde_json::Value;
 
 /// Coordinates far beyond any real site are typos (and would degrade the grid), metres.
@@ -62,6 +59,22 @@ pub(super) fn check_scene(spec: &WorldSpec) -> Result<(), WorldError> {
         return Err(invalid("starts", "at least one start pose is needed"));
     }
     Ok(())
+}
+
+/// Radius of the round cap at each open end of a wall, metres (half a wall's thickness).
+pub const WALL_CAP_RADIUS: f64 = 0.05;
+
+/// What a primitive belongs to: its material and height.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShapeInfo {
+    /// `walls[i]` or `obstacles[i]`, for messages.
+    pub label: String,
+    /// Surface.
+    pub material: Material,
+    /// Height, metres.
+    pub height: f64,
+    /// Seed of this shape's noise texture, so that two shapes do not share a pattern.
+    pub texture_seed: u64,
 }
 
 /// The shapes compiled so far: one [`ShapeInfo`] per wall or obstacle, and the segments

@@ -123,16 +123,19 @@ mod laser;
 mod motion;
 mod sensing;
 mod simulator;
+mod spec;
 #[cfg(test)]
 mod tests;
 mod world;
 
 pub use camera::CameraConfig;
+pub use compile::{ShapeInfo, WALL_CAP_RADIUS};
 pub use laser::LaserConfig;
-pub use world::{
-    Ceiling, LightVariation, Lighting, Material, ObstacleSpec, ShapeInfo, Sky, StartSpec, Texture,
-    WallSpec, World, WorldError, WorldSpec, BUILTIN_WORLDS,
+pub use spec::{
+    Ceiling, LightVariation, Lighting, Material, ObstacleSpec, Sky, StartSpec, Texture, WallSpec,
+    WorldError, WorldSpec,
 };
+pub use world::{World, BUILTIN_WORLDS};
 
 pub use config::{RobotConfig, SimConfig, ROBOT_RADIUS};
 pub use motion::{move_target, move_turn, random_walk_bump_rate};
