@@ -97,14 +97,7 @@ pub struct Circle {
 
 /// Distance from point `p` to segment `ab`.
 pub fn dist_point_segment(p: V2, a: V2, b: V2) -> f64 {
-    let e = b.minus(a);
-    let l2 = e.norm2();
-    let t = if l2 > 0.0 {
-        (p.minus(a).dot(e) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    p.minus(a.plus(e.scale(t))).norm()
+    p.minus(closest_on_segment(p, a, b)).norm()
 }
 
 /// Whether segments `ab` and `cd` intersect (touching counts).
