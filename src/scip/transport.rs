@@ -40,10 +40,13 @@ fn retry_eintr<T>(mut f: impl FnMut() -> io::Result<T>) -> io::Result<T> {
     }
 }
 
-fn is_timeout(e: &io::Error) -> bool {
+/// Whether an I/O error only means "nothing yet, try again": a read or write timeout, a
+/// non-blocking call with no data, or a signal. The driver and the emulator's links treat
+/// these as no data rather than as a dead connection.
+pub fn is_transient(kind: io::ErrorKind) -> bool {
     matches!(
-        e.kind(),
-        io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock
+        kind,
+        io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted
     )
 }
 
@@ -56,7 +59,7 @@ impl Transport for SerialTransport {
     fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
         match retry_eintr(|| self.port.read(buf)) {
             Ok(0) => Err(io::Error::new(io::ErrorKind::UnexpectedEof, "serial EOF")),
-            Err(e) if is_timeout(&e) => Ok(0),
+            Err(e) if is_transient(e.kind()) => Ok(0),
             r => r,
         }
     }
@@ -124,7 +127,7 @@ impl Transport for TcpTransport {
                 io::ErrorKind::UnexpectedEof,
                 "connection closed by the device",
             )),
-            Err(e) if is_timeout(&e) => Ok(0),
+            Err(e) if is_transient(e.kind()) => Ok(0),
             r => r,
         }
     }

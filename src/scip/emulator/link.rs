@@ -3,6 +3,7 @@
 //! Ethernet models' port 10940). This is the only I/O of the emulator.
 
 use super::{Emulator, Output};
+use crate::scip::transport::is_transient;
 use serialport::{SerialPort, TTYPort};
 use std::io::{self, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
@@ -39,13 +40,7 @@ fn write_patiently(port: &mut TTYPort, bytes: &[u8]) -> io::Result<()> {
     while !rest.is_empty() {
         match port.write(rest) {
             Ok(n) => rest = &rest[n..],
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    io::ErrorKind::TimedOut
-                        | io::ErrorKind::WouldBlock
-                        | io::ErrorKind::Interrupted
-                ) && Instant::now() < deadline => {}
+            Err(e) if is_transient(e.kind()) && Instant::now() < deadline => {}
             Err(e) => return Err(e),
         }
     }
@@ -54,14 +49,7 @@ fn write_patiently(port: &mut TTYPort, bytes: &[u8]) -> io::Result<()> {
 
 fn timeout_to_zero(r: io::Result<usize>) -> io::Result<usize> {
     match r {
-        Err(e)
-            if matches!(
-                e.kind(),
-                io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted
-            ) =>
-        {
-            Ok(0)
-        }
+        Err(e) if is_transient(e.kind()) => Ok(0),
         r => r,
     }
 }
@@ -230,16 +218,7 @@ impl Link for TcpLink {
         match self.client.as_mut() {
             Some(c) => match c.read(buf) {
                 Ok(n) if n > 0 => Ok(n),
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        io::ErrorKind::TimedOut
-                            | io::ErrorKind::WouldBlock
-                            | io::ErrorKind::Interrupted
-                    ) =>
-                {
-                    Ok(0)
-                }
+                Err(e) if is_transient(e.kind()) => Ok(0),
                 // Ok(0) is the host closing; errors are a dead connection.
                 _ => {
                     self.client = None;
