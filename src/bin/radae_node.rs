@@ -8,7 +8,8 @@
 //! `supervision` = laser).
 //! Publishes: `radae/move_command` (radae_nav/MoveCommand), `radae/action`
 //! (radae_nav/NavAction), `radae/status` (radae_nav/NetworkStatus, latched),
-//! `radae/episode` (radae_nav/EpisodeResult), `/diagnostics` (dropped input).
+//! `radae/episode` (radae_nav/EpisodeResult), `/diagnostics` (dropped input; ERROR naming
+//! `use_sim_time` while frame stamps disagree with the ROS clock).
 //!
 //! Parameters: `method` (paper | dense: [`radae_nav::method`]), `model` (radae | sdae |
 //! lr), `layers` (1 or 3), `seed`, `checkpoint` (file; empty: none), `checkpoint_period`

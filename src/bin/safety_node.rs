@@ -7,7 +7,8 @@
 //! optional). Publishes: `cmd_vel` (geometry_msgs/Twist), `radae/bump`
 //! (radae_nav/BumpEvent), `radae/move_status` (radae_nav/MoveStatus), `radae/move_labels`
 //! (radae_nav/MoveLabels: the laser's verdict on every move, after every scan),
-//! `/diagnostics`.
+//! `/diagnostics` (ERROR naming `use_sim_time` while scan stamps disagree with the ROS
+//! clock: [`radae_nav::safety::clock`]).
 //! Parameters: every field of [`radae_nav::safety::SafetyConfig`] by name (e.g.
 //! `stop_distance`, `straight_sector.min`), `recovery_angle` (rad), `diagnostics_period` (s).
 //!

@@ -1,11 +1,15 @@
 //! The one way nodes fill /diagnostics (in the spirit of urg_node's
 //! `populateDiagnosticsStatus`): a [`StatusBuilder`] per status, levels as [`Level`], and the
-//! counters of input a node dropped ([`Dropped`]), which the runner keeps for every node.
+//! counters of input a node dropped ([`Dropped`]), which the runner keeps for every node,
+//! and the check of input stamps against the node's clock ([`ClockWatch`]).
 
 use super::convert::header;
 use super::msg::builtin_interfaces::Time;
 use super::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
+use super::node::Node;
+use crate::safety::clock::{ClockChange, ClockCheck};
 use std::fmt::Display;
+use std::time::Instant;
 
 /// A status's level, as diagnostic_msgs/DiagnosticStatus defines them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -71,6 +75,18 @@ impl StatusBuilder {
         self
     }
 
+    /// Raises the level to `level` unless it is already as severe, and puts `message` in
+    /// front of the current one (the more urgent news first).
+    pub fn escalate(mut self, level: Level, message: &str) -> Self {
+        self.status.level = self.status.level.max(level.code());
+        self.status.message = if self.status.message.is_empty() {
+            message.to_string()
+        } else {
+            format!("{message}; {}", self.status.message)
+        };
+        self
+    }
+
     /// The finished status.
     pub fn build(self) -> DiagnosticStatus {
         self.status
@@ -115,6 +131,71 @@ impl Dropped {
     }
 }
 
+/// The stamps of one input of a node (its scans, its camera frames) against the node's
+/// clock ([`ClockCheck`]): a mismatch, typically `use_sim_time` set wrong, is logged once when
+/// it begins (and once when it ends) and makes the node's status ERROR while it lasts, where
+/// otherwise the node would hold still in silence.
+#[derive(Debug, Clone)]
+pub struct ClockWatch {
+    check: ClockCheck,
+    start: Instant,
+    input: &'static str,
+}
+
+impl ClockWatch {
+    /// Watches `input` (a short name for the log: "scan", "image").
+    pub fn new(input: &'static str) -> Self {
+        ClockWatch {
+            check: ClockCheck::default(),
+            start: Instant::now(),
+            input,
+        }
+    }
+
+    /// A message of the input stamped `stamp` arrived now.
+    pub fn observe(&mut self, node: &Node, stamp: Time) {
+        let now = node.now().as_secs();
+        let wall = self.start.elapsed().as_secs_f64();
+        match self.check.observe(stamp.as_secs(), now, wall) {
+            Some(ClockChange::Mismatch(s)) => {
+                node.error(format!("{} {}", self.input, s.explain(node.use_sim_time())))
+            }
+            Some(ClockChange::Agreed) => node.info(format!(
+                "{} stamps agree with the clock again (use_sim_time {})",
+                self.input,
+                node.use_sim_time()
+            )),
+            None => {}
+        }
+    }
+
+    /// The check itself (its counters).
+    pub fn check(&self) -> &ClockCheck {
+        &self.check
+    }
+
+    /// `status` with the clock's keys (`use_sim_time`, `clock_skew`: latest stamp minus
+    /// clock, `clock_mismatches`), made ERROR naming `use_sim_time` during a mismatch.
+    pub fn status(&self, node: &Node, status: StatusBuilder) -> StatusBuilder {
+        let use_sim_time = node.use_sim_time();
+        let skew = self
+            .check
+            .last()
+            .map_or("none".to_string(), |s| format!("{:.3}", s.skew()));
+        let status = status
+            .with("use_sim_time", use_sim_time)
+            .with("clock_skew", skew)
+            .with("clock_mismatches", self.check.mismatches());
+        match self.check.mismatch() {
+            Some(s) => status.escalate(
+                Level::Error,
+                &format!("{} {}", self.input, s.explain(use_sim_time)),
+            ),
+            None => status,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -129,6 +210,23 @@ mod tests {
         let kv: Vec<_> = s.values.iter().map(|v| (&*v.key, &*v.value)).collect();
         assert_eq!(kv, [("a", "1"), ("b", "x"), ("c", "2.5")]);
         assert_eq!(Level::Error.code(), DiagnosticStatus::ERROR);
+    }
+
+    #[test]
+    fn escalation_raises_the_level_and_leads_the_message() {
+        let s = StatusBuilder::new("n", Level::Warn, "Moving(Straight)")
+            .escalate(Level::Error, "clock mismatch")
+            .build();
+        assert_eq!(s.level, DiagnosticStatus::ERROR);
+        assert_eq!(s.message, "clock mismatch; Moving(Straight)");
+        // Never lowered.
+        let s = StatusBuilder::new("n", Level::Error, "")
+            .escalate(Level::Warn, "x")
+            .build();
+        assert_eq!(
+            (s.level, s.message.as_str()),
+            (DiagnosticStatus::ERROR, "x")
+        );
     }
 
     #[test]

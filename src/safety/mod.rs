@@ -10,6 +10,7 @@
 //! Everything is pure: no threads, no clock. Time comes in as message stamps and as the
 //! `now` argument of [`SafetyLayer::tick`], all on one clock (sim time or ROS time).
 //!
+//! - [`clock`]: message stamps against the node's clock (`use_sim_time` mismatches).
 //! - [`config`]: parameters, validated once into [`ValidSafetyConfig`].
 //! - [`detector`]: per-scan footprint-aware bump detection (REP 117 aware).
 //! - [`corridor`]: the same test asked ahead of time for L, S and R: dense labels.
@@ -20,6 +21,7 @@
 //! - [`diagnostics`]: counters for the node and the experiment logs.
 //! - [`layer`]: the facade, [`SafetyLayer`].
 
+pub mod clock;
 pub mod config;
 pub mod control;
 pub mod corridor;
@@ -30,6 +32,7 @@ pub mod layer;
 pub mod mux;
 pub mod watchdog;
 
+pub use clock::{ClockChange, ClockCheck, ClockSkew};
 pub use config::{SafetyConfig, SafetyConfigError, Sector, ValidSafetyConfig};
 pub use corridor::CorridorLabels;
 pub use detector::{BumpDetector, BumpEvent, Motion, Proximity, ScanError, ScanReading};

@@ -16,6 +16,8 @@ reported with its wall and sim delay and the distance driven since that scan.
 
 Prints one JSON object per line on stdout:
   {"event": "ready"}                               publishers and subscriber up
+  {"event": "matched", "topic": "/scan", "t": ...} a first subscriber on /scan (t: the wall
+                                                   clock, time.time())
   {"event": "cmd", ...}                            the first /cmd_vel received
   {"event": "moving", ...}                         forward speed reached 0.25 m/s
   {"event": "stall", ...}                          the first scan left out
@@ -24,7 +26,8 @@ Prints one JSON object per line on stdout:
   {"event": "state", ...}                          every 0.5 s of wall time
   {"event": "summary", ...}                        at the end
 argv: SPEED, STALL (a path), DURATION (wall seconds), LATENCY ("MIN-MAX" in ms of wall time,
-uniform, fixed seed; default 0-0). Ends on SIGINT or after DURATION."""
+uniform, fixed seed; default 0-0), CLOCK ("sim", default; "wall": no /clock, every stamp from
+the wall clock, for tests/clock_mismatch.rs). Ends on SIGINT or after DURATION."""
 import collections
 import copy
 import json
@@ -46,6 +49,7 @@ speed, stall_file, duration = float(sys.argv[1]), sys.argv[2], float(sys.argv[3]
 # The laser's latency (wall time), drawn per scan; scans stay in order.
 LATENCY = sys.argv[4] if len(sys.argv) > 4 else "0-0"
 LAT_MIN, LAT_MAX = (float(v) / 1000.0 for v in LATENCY.split("-"))
+CLOCK = sys.argv[5] if len(sys.argv) > 5 else "sim"
 DT = 0.005          # physics step, s of sim time
 DT_NS = 5000000     # the same in ns: stamps from integers, never rounded back a second
 CLOCK_EVERY = 2     # 100 Hz
@@ -74,6 +78,12 @@ def on_cmd(m):
 
 def to_time(ns):
     return rospy.Time(*divmod(ns, 1000000000))
+
+
+def stamp_of(step):
+    if CLOCK == "wall":
+        return to_time(time.time_ns())
+    return to_time(step * DT_NS)
 
 
 rospy.init_node("ext_sim", disable_signals=True)
@@ -111,6 +121,7 @@ stall = None            # the stall under way
 wall0 = time.time()
 next_state = wall0
 reported_cmd = False
+scan_matched = False
 v = w = 0.0
 
 
@@ -173,8 +184,8 @@ while not stop.is_set() and time.time() - wall0 < duration:
     travelled += abs(v) * DT
     step += 1
     sim = step * DT
-    stamp = to_time(step * DT_NS)
-    if step % CLOCK_EVERY == 0:
+    stamp = stamp_of(step)
+    if CLOCK == "sim" and step % CLOCK_EVERY == 0:
         clock_pub.publish(Clock(clock=stamp))
     if step % ODOM_EVERY == 0:
         odom.header.stamp = stamp
@@ -184,6 +195,9 @@ while not stop.is_set() and time.time() - wall0 < duration:
         odom.twist.twist.linear.x, odom.twist.twist.angular.z = v, w
         odom_pub.publish(odom)
     if step % SCAN_EVERY == 0:
+        if not scan_matched and scan_pub.get_num_connections() > 0:
+            scan_matched = True
+            emit({"event": "matched", "topic": "/scan", "t": time.time(), "sim": sim})
         stalled = os.path.exists(stall_file)
         started = None
         with lock:

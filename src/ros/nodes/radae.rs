@@ -13,7 +13,7 @@ use crate::nav::{Choice, EpisodeRecord, NavConfig, Navigator};
 use crate::preprocess::{preprocess, Observation};
 use crate::ros::backend::Qos;
 use crate::ros::convert;
-use crate::ros::diagnostics::{Dropped, Level, StatusBuilder};
+use crate::ros::diagnostics::{ClockWatch, Dropped, Level, StatusBuilder};
 use crate::ros::error::RosError;
 use crate::ros::handles::{Publisher, Subscription};
 use crate::ros::live::LiveParams;
@@ -173,6 +173,9 @@ pub struct RadaeNode {
     pending: Option<Vec<Observation>>,
     /// The angle of a recovery turn the loop asked for.
     recover: Option<f64>,
+    /// Frame stamps against the ROS clock: with a wrong `use_sim_time` every frame falls
+    /// before `frames_after` and the loop would wait in silence.
+    clock: ClockWatch,
 }
 
 impl NodeTask for RadaeNode {
@@ -226,6 +229,7 @@ impl NodeTask for RadaeNode {
             last_report: TrainReport::default(),
             pending: None,
             recover: None,
+            clock: ClockWatch::new("image"),
         })
     }
 
@@ -257,6 +261,7 @@ impl NodeTask for RadaeNode {
     fn tick(&mut self, cx: &mut Context) -> Result<(), NodeFailure> {
         let Context { node, dropped, .. } = cx;
         if let Some(img) = self.io.images.recv_timeout(Duration::from_millis(20)) {
+            self.clock.observe(node, img.header.stamp);
             if let Some(obs) = self.frame(node, dropped, &img) {
                 if let Next::Decide(imgs) = self.ep.on_frame(obs) {
                     self.pending = Some(imgs);
@@ -536,7 +541,7 @@ impl RadaeNode {
         let episode = self.ep.navigator().episode();
         let level = if total > 0 { Level::Warn } else { Level::Ok };
         let images = &self.io.images;
-        StatusBuilder::new(
+        let status = StatusBuilder::new(
             format!("{}: learner", node.name()),
             level,
             format!("episode {episode}, {total} images dropped"),
@@ -550,7 +555,7 @@ impl RadaeNode {
         .with("images_dropped_out_of_order", d.get(IMAGE_OUT_OF_ORDER))
         .with("images_queue_overflow", images.dropped())
         .with("images_decode_errors", images.decode_errors().0)
-        .with("stale_statuses", d.get(STALE_STATUS))
-        .build()
+        .with("stale_statuses", d.get(STALE_STATUS));
+        self.clock.status(node, status).build()
     }
 }

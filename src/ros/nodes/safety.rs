@@ -6,7 +6,7 @@ use crate::checked::Validate;
 use crate::geometry::Twist;
 use crate::ros::backend::Qos;
 use crate::ros::convert;
-use crate::ros::diagnostics::{Dropped, Level, StatusBuilder};
+use crate::ros::diagnostics::{ClockWatch, Dropped, Level, StatusBuilder};
 use crate::ros::error::RosError;
 use crate::ros::handles::{Publisher, Subscription};
 use crate::ros::msg::diagnostic_msgs::DiagnosticStatus;
@@ -91,6 +91,8 @@ pub struct SafetyNode {
     last_tick: Option<f64>,
     last_tick_wall: f64,
     stale_reported: bool,
+    /// Scan stamps against the ROS clock: a wrong `use_sim_time` is reported, not just held.
+    clock: ClockWatch,
     /// The wall clock beside the ROS clock: the watchdog judges a stall on both, so that a
     /// simulator faster than real time is not mistaken for one (crate::safety::watchdog).
     start: Instant,
@@ -123,6 +125,7 @@ impl NodeTask for SafetyNode {
             last_tick: None,
             last_tick_wall: 0.0,
             stale_reported: false,
+            clock: ClockWatch::new("scan"),
             start: Instant::now(),
         })
     }
@@ -148,7 +151,10 @@ impl NodeTask for SafetyNode {
         // The control loop ticks once per accepted scan at the scan's stamp (as the
         // in-process driver does), and on its own when scans stop, so the watchdog fires.
         let scan_at = match scan {
-            Some(m) => self.on_scan(node, dropped, &m)?,
+            Some(m) => {
+                self.clock.observe(node, m.header.stamp);
+                self.on_scan(node, dropped, &m)?
+            }
             None => None,
         };
         self.control(node, scan_at)?;
@@ -352,7 +358,7 @@ impl SafetyNode {
             .join(",");
         let (bad_geometry, out_of_order) = (dropped.get(BAD_GEOMETRY), dropped.get(OUT_OF_ORDER));
         let name = format!("{}: safety layer", node.name());
-        StatusBuilder::new(name, level, format!("{state:?}"))
+        let status = StatusBuilder::new(name, level, format!("{state:?}"))
             .with("state", format!("{state:?}"))
             .with("bumps", d.bumps)
             .with("moves_completed", d.moves_completed)
@@ -378,7 +384,7 @@ impl SafetyNode {
             .with("near_miss_bin_width", d.near_miss.bin_width)
             .with("near_miss_histogram", hist)
             .with("near_miss_overflow", d.near_miss.overflow)
-            .with("time_since_last_scan", since)
-            .build()
+            .with("time_since_last_scan", since);
+        self.clock.status(node, status).build()
     }
 }
