@@ -10,6 +10,7 @@
 //! Everything is pure: no threads, no clock. Time comes in as message stamps and as the
 //! `now` argument of [`SafetyLayer::tick`], all on one clock (sim time or ROS time).
 //!
+//! - [`clock`]: message stamps against the node's clock (`use_sim_time` mismatches).
 //! - [`config`]: parameters, validated once into [`ValidSafetyConfig`].
 //! - [`detector`]: per-scan footprint-aware bump detection (REP 117 aware).
 //! - [`corridor`]: the same test asked ahead of time for L, S and R: dense labels.
@@ -21,6 +22,7 @@
 //! - [`layer`]: the facade, [`SafetyLayer`].
 
 pub mod beams;
+pub mod clock;
 pub mod config;
 pub mod control;
 pub mod corridor;
@@ -32,6 +34,7 @@ pub mod mux;
 pub mod watchdog;
 
 pub use beams::{BaseBeam, Motion, Proximity};
+pub use clock::{ClockChange, ClockCheck, ClockSkew};
 pub use config::{SafetyConfig, SafetyConfigError, Sector, ValidSafetyConfig};
 pub use corridor::CorridorLabels;
 pub use detector::{BumpDetector, BumpEvent, ScanError, ScanReading};
