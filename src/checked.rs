@@ -17,6 +17,10 @@
 //! | [`CameraConfig`] | [`ValidCameraConfig`] | [`crate::camera::config::CameraConfigError`] |
 //! | [`DriverConfig`] | [`ValidDriverConfig`] | [`crate::scip::driver::DriverConfigError`] |
 //! | [`SafetyConfig`] | [`ValidSafetyConfig`] | [`crate::safety::SafetyConfigError`] |
+//! | [`ExperimentConfig`] | itself | [`crate::experiment::config::ExperimentConfigError`] |
+//! | [`GpConfig`] | itself | [`crate::learn::controller::ControllerConfigError`] |
+//! | [`SimConfig`] | itself | [`crate::sim::SimConfigError`] |
+//! | each node's parameters ([`crate::ros::nodes`]) | the node's checked settings | [`crate::ros::params::SettingsError`] |
 //!
 //! [`LearnerConfig`]: crate::learn::config::LearnerConfig
 //! [`ValidLearnerConfig`]: crate::learn::config::ValidLearnerConfig
@@ -32,6 +36,9 @@
 //! [`ValidDriverConfig`]: crate::scip::driver::ValidDriverConfig
 //! [`SafetyConfig`]: crate::safety::SafetyConfig
 //! [`ValidSafetyConfig`]: crate::safety::ValidSafetyConfig
+//! [`ExperimentConfig`]: crate::experiment::config::ExperimentConfig
+//! [`GpConfig`]: crate::learn::controller::GpConfig
+//! [`SimConfig`]: crate::sim::SimConfig
 
 /// A configuration that is checked once into its valid form.
 ///

@@ -18,8 +18,10 @@ use std::fmt;
 use std::str::FromStr;
 
 /// A named preset.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "snake_case")]
 pub enum Method {
     /// The paper's method as we read it (ALGORITHM.md): the reference row of every table.
     #[default]

@@ -276,6 +276,18 @@ impl ExperimentConfig {
     }
 }
 
+impl Validate for ExperimentConfig {
+    /// The configuration itself: the world is loaded and checked by the run, not here.
+    type Valid = ExperimentConfig;
+    type Error = ExperimentConfigError;
+
+    /// [`ExperimentConfig::check_basic`]: everything that does not need the world loaded.
+    fn validate(self) -> Result<ExperimentConfig, ExperimentConfigError> {
+        self.check_basic()?;
+        Ok(self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -293,6 +305,7 @@ mod tests {
         assert_eq!(parse_models(" , "), Err(ExperimentConfigError::NoModels));
         let mut c = ExperimentConfig::default();
         assert!(c.check_basic().is_ok());
+        assert!(c.clone().validate().is_ok());
         c.layers = 2;
         assert_eq!(c.check_basic(), Err(ExperimentConfigError::BadLayers(2)));
         c.layers = 1;

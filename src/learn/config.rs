@@ -22,7 +22,7 @@ pub const MAX_LAYERS: usize = 6;
 pub const BATCH_SIZE: usize = 5;
 
 /// Which of the paper's three models a configuration describes (section 5).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 pub enum ModelKind {
     /// Reinforced Adaptive Denoising Autoencoder (section 4).
     Radae,
@@ -43,18 +43,43 @@ impl ModelKind {
     }
 }
 
+impl std::str::FromStr for ModelKind {
+    type Err = String;
+    /// `radae` (or `ra-dae`), `sdae`, `lr`, in any case: the names `--models` and the node
+    /// parameter `model` take.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "radae" | "ra-dae" => Ok(ModelKind::Radae),
+            "sdae" => Ok(ModelKind::Sdae),
+            "lr" => Ok(ModelKind::Lr),
+            other => Err(format!("unknown model {other:?} (expected radae, sdae or lr)")),
+        }
+    }
+}
+
+impl std::fmt::Display for ModelKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// The pool a Pool step (and SDAE's step) samples its batches from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+///
+/// serde keeps the names results.json has always had (`finetune`, `replay`); the command
+/// line's are `ft` and `r`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum PoolSource {
     /// B_ft (eq. 6): the episodes that bumped and the ones right after a bump; B_r while
     /// B_ft is empty. The paper's: with one label per episode, the bumps are the rare,
     /// informative data.
     #[default]
+    #[value(name = "ft", alias = "b_ft")]
     FineTune,
     /// B_r: every recent batch. With every move labelled at every decision (laser
     /// supervision) every episode is informative, and B_ft would replay only the
     /// neighbourhoods of bumps.
+    #[value(name = "r", alias = "b_r")]
     Replay,
 }
 

@@ -70,8 +70,8 @@ pub enum SelectionRule {
 }
 
 /// How the next move is chosen among the candidates above mu1.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
 pub enum SelectionMode {
     /// Eq. 5 as the authors implemented it: the least confident candidate (exploration
     /// among moves that are probably safe), random among them when all are above mu2.

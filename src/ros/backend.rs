@@ -6,6 +6,7 @@ use super::handles::{Publisher, Subscription};
 use super::live::{Check, LiveSource};
 use super::msg::builtin_interfaces::Time;
 use super::msg::Message;
+use super::params::ParamSpec;
 use serde_json::Value;
 use std::panic::Location;
 
@@ -85,6 +86,12 @@ pub(crate) trait Middleware: Send + Sync {
     fn subscribe<M: Message>(&self, topic: &str, qos: Qos) -> Result<Subscription<M>, RosError>;
     /// The private parameter `name` as JSON, None when unset.
     fn param_value(&self, name: &str) -> Result<Option<Value>, RosError>;
+    /// Publishes parameter `name` with `value`, the value in effect, described by `spec`
+    /// (ROS 2: declared with its descriptor; ROS 1: written to `~name`).
+    fn declare(&self, name: &str, value: &Value, spec: &ParamSpec) -> Result<(), RosError>;
+    /// The parameters given to the node that it neither declared nor made live; on ROS 2
+    /// they are dropped from its parameters, as rclcpp drops undeclared overrides.
+    fn unknown_params(&self) -> Vec<String>;
     /// Makes the group `prefix` (now `value`, judged by `check`) settable while running.
     fn live(
         &self,

@@ -87,6 +87,8 @@ struct Entry {
 pub(crate) struct LiveRegistry {
     /// False while the node is created (its start-up parameters are checked by the node).
     serving: AtomicBool,
+    /// True while the node declares its settings (values it set itself, not a request).
+    declaring: AtomicBool,
     entries: Mutex<Vec<Entry>>,
 }
 
@@ -109,15 +111,33 @@ impl LiveRegistry {
         })
     }
 
+    /// Runs `f` (the node setting its own parameters) with every value accepted.
+    pub(crate) fn declaring<R>(&self, f: impl FnOnce() -> R) -> R {
+        self.declaring.store(true, Ordering::SeqCst);
+        let r = f();
+        self.declaring.store(false, Ordering::SeqCst);
+        r
+    }
+
+    /// Whether a live group has the leaf `name`.
+    pub(crate) fn covers(&self, name: &str) -> bool {
+        Self::find(&mut self.lock(), name).is_some()
+    }
+
+    fn open(&self) -> bool {
+        !self.serving.load(Ordering::SeqCst) || self.declaring.load(Ordering::SeqCst)
+    }
+
     /// Whether parameter `name` may become `value` (None: deleted).
     pub(crate) fn validate(&self, name: &str, value: Option<Value>) -> Result<(), String> {
-        if !self.serving.load(Ordering::SeqCst) {
+        if self.open() {
             return Ok(());
         }
         let mut entries = self.lock();
         let Some((e, path)) = Self::find(&mut entries, name) else {
             return Err(format!(
-                "parameter {name} is read when the node starts: restart the node to change it"
+                "parameter {name} is read-only: the node reads it at start; restart the node \
+                 to change it"
             ));
         };
         let Some(value) = value else {
@@ -130,7 +150,7 @@ impl LiveRegistry {
 
     /// Parameter `name` was set (after [`LiveRegistry::validate`] accepted it).
     pub(crate) fn applied(&self, name: &str, value: Option<Value>) {
-        if !self.serving.load(Ordering::SeqCst) {
+        if self.open() {
             return;
         }
         let mut entries = self.lock();

@@ -10,6 +10,7 @@
 //!   implement); [`LiveParams`]: parameters applied while the node runs.
 //! - [`runner`]: the one lifecycle every node follows ([`NodeTask`]) and the loop that runs
 //!   it; [`diagnostics`]: /diagnostics statuses and the counters of dropped input.
+//! - [`params`]: the description of every parameter a node declares.
 //! - [`args`]: choosing the middleware and reading ROS 2 `--ros-args`.
 
 pub mod args;
@@ -23,6 +24,7 @@ pub mod msg;
 pub mod nav;
 mod node;
 pub mod nodes;
+pub mod params;
 mod ros1;
 mod ros2;
 mod ros2_params;

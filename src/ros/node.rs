@@ -26,6 +26,7 @@ use super::handles::{Publisher, Subscription};
 use super::live::{Check, LiveParams};
 use super::msg::builtin_interfaces::Time;
 use super::msg::Message;
+use super::params::{exact_value, leaf_params, ParamSpec};
 use super::ros1::Ros1Node;
 use super::ros2::Ros2Node;
 use serde::de::DeserializeOwned;
@@ -130,23 +131,41 @@ impl Node {
 
     /// `default` with every field overridden by the parameter of the same name, if set:
     /// nested structs are `outer.inner` (ROS 1 `~outer/inner`), so a whole core
-    /// configuration can be set per field from YAML, `_name:=` or `-p name:=`.
+    /// configuration can be set per field from YAML, `_name:=` or `-p name:=`. A value that
+    /// does not fit its field is an error naming the parameter.
     pub fn params_over<T: serde::Serialize + DeserializeOwned>(
         &self,
         default: T,
     ) -> Result<T, RosError> {
-        let mut v = serde_json::to_value(&default).map_err(|e| RosError::Param {
-            name: "(struct)".into(),
-            msg: e.to_string(),
-        })?;
-        self.overlay("", &mut v)?;
-        serde_json::from_value(v).map_err(|e| RosError::Param {
-            name: "(struct)".into(),
-            msg: e.to_string(),
+        let base = exact_value(&default)?;
+        let mut v = base.clone();
+        let mut given = Vec::new();
+        self.overlay("", &mut v, &mut given)?;
+        serde_json::from_value(v).map_err(|e| {
+            // Name the first override that does not fit on its own.
+            let culprit = given.iter().find_map(|(name, value): &(String, serde_json::Value)| {
+                let mut one = base.clone();
+                super::live::set_leaf(&mut one, name, value.clone());
+                serde_json::from_value::<T>(one)
+                    .err()
+                    .map(|e| RosError::Param {
+                        name: name.clone(),
+                        msg: format!("value {value} does not fit: {e}"),
+                    })
+            });
+            culprit.unwrap_or(RosError::Param {
+                name: "(struct)".into(),
+                msg: e.to_string(),
+            })
         })
     }
 
-    fn overlay(&self, prefix: &str, v: &mut serde_json::Value) -> Result<(), RosError> {
+    fn overlay(
+        &self,
+        prefix: &str,
+        v: &mut serde_json::Value,
+        given: &mut Vec<(String, serde_json::Value)>,
+    ) -> Result<(), RosError> {
         if let serde_json::Value::Object(map) = v {
             for (k, field) in map.iter_mut() {
                 let name = if prefix.is_empty() {
@@ -155,14 +174,61 @@ impl Node {
                     format!("{prefix}.{k}")
                 };
                 if field.is_object() {
-                    self.overlay(&name, field)?;
+                    self.overlay(&name, field, given)?;
                 } else if let Some(p) = self.param::<serde_json::Value>(&name)? {
                     // Integers may stand for floats; serde_json converts on the way back.
-                    *field = p;
+                    *field = p.clone();
+                    given.push((name, p));
                 }
             }
         }
         Ok(())
+    }
+
+    /// Publishes `settings`, the values in effect, as the node's parameters, each described
+    /// by its entry in `specs` (type, description, range; read-only unless a
+    /// [`Node::live_params`] group covers it). ROS 2: `ros2 param list/get/describe/dump`
+    /// show them; ROS 1: written to the private namespace, so `rosparam get ~name` reads
+    /// the value in effect, defaults included. A leaf without an entry is declared with an
+    /// empty description (each node's tests check its table is complete).
+    pub fn declare<T: serde::Serialize>(
+        &self,
+        settings: &T,
+        specs: &[ParamSpec],
+    ) -> Result<(), RosError> {
+        let v = exact_value(settings)?;
+        for (name, value) in leaf_params(&v) {
+            let spec = specs
+                .iter()
+                .find(|s| s.name == name)
+                .copied()
+                .unwrap_or(ParamSpec {
+                    name: "",
+                    description: "",
+                    range: super::params::Range::Any,
+                });
+            on_backend!(self, b => b.declare(&name, &value, &spec))?;
+        }
+        Ok(())
+    }
+
+    /// [`Node::params_over`] then [`Node::declare`]: the settings in effect, published.
+    pub fn settings<T: serde::Serialize + DeserializeOwned>(
+        &self,
+        default: T,
+        specs: &[ParamSpec],
+    ) -> Result<T, RosError> {
+        let t = self.params_over(default)?;
+        self.declare(&t, specs)?;
+        Ok(t)
+    }
+
+    /// The parameters given to the node (command line, params file, ROS 1 private
+    /// namespace) that it neither declared nor made live, sorted: a misspelt or unknown
+    /// override. The runner asks once the node is made, and warns. ROS 2 drops them from
+    /// the node's parameters, as rclcpp does.
+    pub fn unknown_params(&self) -> Vec<String> {
+        on_backend!(self, b => b.unknown_params())
     }
 
     /// Makes the parameters of `current` settable while the node runs: the fields of a
@@ -190,10 +256,7 @@ impl Node {
                 "a live parameter group needs a name".into(),
             ));
         }
-        let value = serde_json::to_value(&current).map_err(|e| RosError::Param {
-            name: prefix.to_string(),
-            msg: e.to_string(),
-        })?;
+        let value = exact_value(&current)?;
         let check: Check = Arc::new(move |v: &serde_json::Value| {
             let t: T = serde_json::from_value(v.clone()).map_err(|e| e.to_string())?;
             check(&t)

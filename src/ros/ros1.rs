@@ -7,12 +7,16 @@ use super::handles::{Publisher, Queue, RawPublisher, Subscription};
 use super::live::{get_leaf, leaves, relative, set_leaf, Check, LiveSource};
 use super::msg::builtin_interfaces::Time;
 use super::msg::Message;
+use super::params::ParamSpec;
 use serde_json::Value;
 use std::panic::Location;
+use std::sync::Mutex;
 
 /// The process's rosrust node.
 pub(crate) struct Ros1Node {
     use_sim_time: bool,
+    /// The private parameters the node wrote (`a/b` for `a.b`).
+    declared: Mutex<Vec<String>>,
 }
 
 fn err(what: &str, e: impl std::fmt::Display) -> RosError {
@@ -32,7 +36,10 @@ impl Ros1Node {
         let use_sim_time = rosrust::param("/use_sim_time")
             .and_then(|p| p.get::<bool>().ok())
             .unwrap_or(false);
-        Ok(Ros1Node { use_sim_time })
+        Ok(Ros1Node {
+            use_sim_time,
+            declared: Mutex::new(Vec::new()),
+        })
     }
 }
 
@@ -77,6 +84,45 @@ impl Middleware for Ros1Node {
 
     fn param_value(&self, name: &str) -> Result<Option<Value>, RosError> {
         read_param(name)
+    }
+
+    /// Writes the value in effect to `~name`, so that `rosparam get` reads it. A value the
+    /// parameter server cannot hold (an integer beyond XML-RPC's 32 bits) is logged.
+    fn declare(&self, name: &str, value: &Value, _spec: &ParamSpec) -> Result<(), RosError> {
+        let key = format!("~{}", name.replace('.', "/"));
+        self.declared
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(name.replace('.', "/"));
+        let p = rosrust::param(&key).ok_or_else(|| RosError::Param {
+            name: name.to_string(),
+            msg: "not a valid ROS 1 parameter name".into(),
+        })?;
+        if let Err(e) = p.set(value) {
+            log(
+                LogLevel::Warn,
+                &format!("cannot write parameter {key} = {value}: {e}"),
+                Location::caller(),
+            );
+        }
+        Ok(())
+    }
+
+    /// The private parameters on the server that the node did not write.
+    fn unknown_params(&self) -> Vec<String> {
+        let ns = format!("{}/", rosrust::name());
+        let Ok(all) = rosrust::parameters() else {
+            return Vec::new();
+        };
+        let declared = self.declared.lock().unwrap_or_else(|e| e.into_inner());
+        let mut unknown: Vec<String> = all
+            .iter()
+            .filter_map(|n| n.strip_prefix(&ns))
+            .filter(|n| !declared.iter().any(|d| d == n))
+            .map(|n| n.replace('/', "."))
+            .collect();
+        unknown.sort();
+        unknown
     }
 
     fn live(

@@ -10,17 +10,19 @@ use super::handles::{Publisher, Queue, RawPublisher, Subscription};
 use super::live::{leaves, registry_source, Check, LiveRegistry, LiveSource};
 use super::msg::builtin_interfaces::Time;
 use super::msg::Message;
+use super::params::{ParamSpec, Range};
 use super::ros2_params;
 use futures::{FutureExt, StreamExt};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::dds::{Context, ContextOptions, NodeLoggingHandle, RosoutRaw};
 use ros2_client::log::LogLevel as Ros2Level;
-use ros2_client::parameters::ParameterValue;
+use ros2_client::parameters::{NumericRange, ParameterDescriptor, ParameterValue};
 use ros2_client::qos::{Durability, History, QosProfile, Reliability, WhenFull};
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
 use serde_json::Value;
 use std::net::Ipv4Addr;
 use std::panic::Location;
+use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
@@ -55,6 +57,10 @@ pub(crate) struct Ros2Node {
     shutdown: Arc<AtomicBool>,
     /// The parameters settable while the node runs, behind the parameter services.
     live: Arc<LiveRegistry>,
+    /// The parameters the node declared, with their descriptions.
+    declared: Declared,
+    /// The names given on the command line and in params files.
+    overrides: Vec<String>,
     /// Latest /clock time when `use_sim_time` was set at start, else None (wall clock).
     sim_clock: Option<Arc<Mutex<Time>>>,
     // Keeps the /clock subscription's receive thread alive.
@@ -108,6 +114,55 @@ pub(crate) fn resolve_topic(
         .find(|(from, _)| absolute(from) == resolved)
         .map(|(_, to)| absolute(to))
         .unwrap_or(resolved)
+}
+
+/// The declared parameters' descriptions, shared with the describe service.
+type Declared = Arc<Mutex<BTreeMap<String, ParamSpec>>>;
+
+/// What `ros2 param describe` says of `name` (now `value`): the node's description and
+/// range for a declared parameter, read-only unless a live group covers it.
+fn descriptor(
+    name: &str,
+    value: &ParameterValue,
+    spec: Option<&ParamSpec>,
+    live: bool,
+) -> ParameterDescriptor {
+    let range = match (spec.map(|s| s.range), value) {
+        (Some(Range::Float(from_value, to_value)), ParameterValue::Double(_)) => {
+            NumericRange::FloatingPointRange {
+                from_value,
+                to_value,
+                step: 0.0,
+            }
+        }
+        (Some(Range::Int(from_value, to_value)), ParameterValue::Integer(_)) => {
+            NumericRange::IntegerRange {
+                from_value,
+                to_value,
+                step: 0,
+            }
+        }
+        _ => NumericRange::NotSpecified,
+    };
+    let description = match (name, spec) {
+        ("use_sim_time", _) => "Follow /clock (simulated time) instead of the wall clock".into(),
+        (_, Some(s)) => s.description.to_string(),
+        (_, None) => String::new(),
+    };
+    let additional_constraints = if live {
+        "applied while the node runs".to_string()
+    } else {
+        "read when the node starts: restart the node to change it".to_string()
+    };
+    ParameterDescriptor {
+        name: name.to_string(),
+        param_type: value.to_parameter_type(),
+        description,
+        additional_constraints,
+        read_only: !live,
+        dynamic_typing: false,
+        range,
+    }
 }
 
 /// A hook run on each received message (the /clock follower).
@@ -219,6 +274,7 @@ impl Ros2Node {
             log_level,
             ..
         } = parse_ros2_args(args, name)?;
+        let overrides: Vec<String> = params.iter().map(|(k, _)| k.clone()).collect();
         let base = node_name.unwrap_or_else(|| name.to_string());
         let namespace = namespace.unwrap_or_else(|| "/".to_string());
         let namespace = format!("/{}", namespace.trim_matches('/'));
@@ -280,7 +336,15 @@ impl Ros2Node {
             .map_err(|e| err("spawn spinner", e))?;
         let logger = node.logging_handle();
         let node = Arc::new(Mutex::new(node));
-        services.spawn(node.clone(), context.clone(), validate)?;
+        let declared: Declared = Arc::default();
+        let describe: ros2_params::Describe = {
+            let (declared, live) = (declared.clone(), live.clone());
+            Arc::new(move |name: &str, value: &ParameterValue| {
+                let d = declared.lock().unwrap_or_else(|e| e.into_inner());
+                descriptor(name, value, d.get(name), live.covers(name))
+            })
+        };
+        services.spawn(node.clone(), context.clone(), validate, describe)?;
         let mut me = Ros2Node {
             node,
             logger,
@@ -290,6 +354,8 @@ impl Ros2Node {
             min_level,
             shutdown: shutdown_flag(),
             live,
+            declared,
+            overrides,
             sim_clock: None,
             _clock_sub: None,
             _context: context,
@@ -406,6 +472,42 @@ impl Middleware for Ros2Node {
 
     fn param_value(&self, name: &str) -> Result<Option<Value>, RosError> {
         Ok(self.lock().get_parameter(name).and_then(from_parameter))
+    }
+
+    fn declare(&self, name: &str, value: &Value, spec: &ParamSpec) -> Result<(), RosError> {
+        let p = to_parameter(name, value)?;
+        self.declared
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(name.to_string(), *spec);
+        // The value in effect replaces what was given (an integer given for a double is
+        // declared as the double the node uses).
+        let node = self.lock();
+        self.live
+            .declaring(|| node.set_parameter(name, p))
+            .map_err(|msg| RosError::Param {
+                name: name.to_string(),
+                msg,
+            })
+    }
+
+    fn unknown_params(&self) -> Vec<String> {
+        let declared = self.declared.lock().unwrap_or_else(|e| e.into_inner());
+        let mut unknown: Vec<String> = self
+            .overrides
+            .iter()
+            .filter(|n| {
+                n.as_str() != "use_sim_time" && !declared.contains_key(*n) && !self.live.covers(n)
+            })
+            .cloned()
+            .collect();
+        unknown.sort();
+        unknown.dedup();
+        let node = self.lock();
+        for n in &unknown {
+            node.undeclare_parameter(n);
+        }
+        unknown
     }
 
     fn live(

@@ -55,6 +55,10 @@ pub(crate) fn mapping_from_env() -> Result<ServiceMapping, RosError> {
 /// node's parameter validator: the same rules `set_parameters` meets).
 pub(crate) type Validate = Arc<dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync>;
 
+/// What `describe_parameters` answers for a parameter and its current value.
+pub(crate) type Describe =
+    Arc<dyn Fn(&str, &ParameterValue) -> ParameterDescriptor + Send + Sync>;
+
 type Srv<Q, A> = Server<Q, A>;
 
 /// The six servers of one node.
@@ -135,6 +139,7 @@ impl ParameterServices {
         node: Arc<Mutex<Node>>,
         context: Context,
         validate: Validate,
+        describe: Describe,
     ) -> Result<(), RosError> {
         let fq = node
             .lock()
@@ -142,12 +147,21 @@ impl ParameterServices {
             .fully_qualified_name();
         std::thread::Builder::new()
             .name(format!("ros2-params-{fq}"))
-            .spawn(move || futures::executor::block_on(self.run(node, context, validate, fq)))
+            .spawn(move || {
+                futures::executor::block_on(self.run(node, context, validate, describe, fq))
+            })
             .map(|_| ())
             .map_err(|e| RosError::Ros2(format!("spawn parameter services: {e:?}")))
     }
 
-    async fn run(self, node: Arc<Mutex<Node>>, context: Context, validate: Validate, fq: String) {
+    async fn run(
+        self,
+        node: Arc<Mutex<Node>>,
+        context: Context,
+        validate: Validate,
+        describe_param: Describe,
+        fq: String,
+    ) {
         let lock = || node.lock().unwrap_or_else(|e| e.into_inner());
         let reply_topic = |srv: &str| format!("rr{fq}/{srv}Reply");
         let mut get = self.get.receive_request_stream();
@@ -187,7 +201,7 @@ impl ParameterServices {
                 },
                 r = set.select_next_some() => match r {
                     Ok((id, q)) => {
-                        let a = set_parameters(&lock(), q.parameter);
+                        let a = set_parameters(&lock(), &*validate, q.parameter);
                         wait_for_reader(&context, &reply_topic("set_parameters"), id);
                         let _ = self.set.async_send_response(id, a).await;
                     }
@@ -214,7 +228,7 @@ impl ParameterServices {
                 },
                 r = describe.select_next_some() => match r {
                     Ok((id, q)) => {
-                        let a = describe_parameters(&lock(), &q.names);
+                        let a = describe_parameters(&lock(), &*describe_param, &q.names);
                         wait_for_reader(&context, &reply_topic("describe_parameters"), id);
                         let _ = self.describe.async_send_response(id, a).await;
                     }
@@ -277,14 +291,21 @@ fn get_parameter_types(node: &Node, names: &[String]) -> rcl::GetParameterTypesR
 }
 
 /// Each parameter on its own, as rclcpp: one result per parameter, refusals with the
-/// validator's reason.
-fn set_parameters(node: &Node, params: Vec<raw::Parameter>) -> rcl::SetParametersResponse {
+/// validator's reason. The validator is asked first also for the parameters ros2-client
+/// judges itself (use_sim_time), which the node reads only at start.
+fn set_parameters(
+    node: &Node,
+    validate: &(dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync),
+    params: Vec<raw::Parameter>,
+) -> rcl::SetParametersResponse {
     rcl::SetParametersResponse {
         results: params
             .into_iter()
             .map(|p| {
                 let Parameter { name, value } = Parameter::from(p);
-                node.set_parameter(&name, value).into()
+                validate(&name, &value)
+                    .and_then(|()| node.set_parameter(&name, value))
+                    .into()
             })
             .collect(),
     }
@@ -310,12 +331,16 @@ fn set_parameters_atomically(
     }
 }
 
-fn describe_parameters(node: &Node, names: &[String]) -> rcl::DescribeParametersResponse {
+fn describe_parameters(
+    node: &Node,
+    describe: &(dyn Fn(&str, &ParameterValue) -> ParameterDescriptor + Send + Sync),
+    names: &[String],
+) -> rcl::DescribeParametersResponse {
     rcl::DescribeParametersResponse {
         values: names
             .iter()
             .map(|n| match node.get_parameter(n) {
-                Some(v) => ParameterDescriptor::from_value(n, &v),
+                Some(v) => describe(n, &v),
                 None => ParameterDescriptor::unknown(n),
             })
             .map(raw::ParameterDescriptor::from)

@@ -28,7 +28,7 @@ use super::backend::Qos;
 use super::diagnostics::{self, Dropped};
 use super::error::RosError;
 use super::handles::Publisher;
-use super::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
+use super::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use super::node::Node;
 use std::time::{Duration, Instant};
 
@@ -57,6 +57,8 @@ pub struct Context {
     /// Input the task dropped, by cause; its status reads them back.
     pub dropped: Dropped,
     diagnostics: Publisher<DiagnosticArray>,
+    /// Parameters given to the node that it does not read (named in its status).
+    unknown_params: Vec<String>,
 }
 
 impl Context {
@@ -126,11 +128,21 @@ pub fn run<T: NodeTask>(name: &str) -> ! {
 /// The lifecycle of one task on `node`.
 fn drive<T: NodeTask>(node: &Node) -> Result<(), NodeFailure> {
     let mut task = T::new(node)?;
+    // A misspelt override would otherwise leave its default in effect without a word.
+    let unknown_params = node.unknown_params();
+    if !unknown_params.is_empty() {
+        node.warn(format!(
+            "unknown parameter(s) ignored: {} (`ros2 param list` / `rosparam list` shows \
+             the node's own)",
+            unknown_params.join(", ")
+        ));
+    }
     let diagnostics = node.publisher::<DiagnosticArray>("/diagnostics", Qos::default())?;
     let mut cx = Context {
         node: node.clone(),
         dropped: Dropped::default(),
         diagnostics,
+        unknown_params,
     };
     let result = task.start(&mut cx).and_then(|()| ticks(&mut task, &mut cx));
     task.stop(&mut cx);
@@ -147,7 +159,13 @@ fn ticks<T: NodeTask>(task: &mut T, cx: &mut Context) -> Result<(), NodeFailure>
         if now < next {
             continue;
         }
-        if let Some(status) = task.status(cx) {
+        if let Some(mut status) = task.status(cx) {
+            if !cx.unknown_params.is_empty() {
+                status.values.push(KeyValue {
+                    key: "unknown_parameters".into(),
+                    value: cx.unknown_params.join(", "),
+                });
+            }
             let msg = diagnostics::array(cx.node.now(), vec![status]);
             if let Err(e) = cx.publish_diagnostics(msg) {
                 cx.node.warn(format!("{e}"));
@@ -159,18 +177,6 @@ fn ticks<T: NodeTask>(task: &mut T, cx: &mut Context) -> Result<(), NodeFailure>
         }
     }
     Ok(())
-}
-
-/// The parameter `name` (seconds, `default` when unset) as a period; anything but a positive
-/// finite time is a bad parameter.
-pub fn period_param(node: &Node, name: &str, default: f64) -> Result<Duration, NodeFailure> {
-    let s: f64 = node.param_or(name, default)?;
-    if !(s.is_finite() && s > 0.0) {
-        return Err(NodeFailure::Config(format!(
-            "{name}: {s} is not a positive time in seconds"
-        )));
-    }
-    Ok(Duration::from_secs_f64(s))
 }
 
 /// Logs a publish failure that the node rides out, sparsely: the 1st, 2nd, 4th, 8th...

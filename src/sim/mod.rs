@@ -134,7 +134,7 @@ pub use world::{
     WallSpec, World, WorldError, WorldSpec, BUILTIN_WORLDS,
 };
 
-pub use config::{RobotConfig, SimConfig, ROBOT_RADIUS};
+pub use config::{RobotConfig, SimConfig, SimConfigError, ROBOT_RADIUS};
 pub use motion::{move_target, move_turn, random_walk_bump_rate};
 pub use simulator::{GroundTruth, Simulator};
 // The move geometry is defined once, beside the moves; re-exported for the simulator's users.

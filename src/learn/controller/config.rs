@@ -96,6 +96,18 @@ impl GpConfig {
     }
 }
 
+impl Validate for GpConfig {
+    /// The configuration itself, once [`GpConfig::check`] passed (a GP is built from it by
+    /// [`ControllerConfig`]'s checked form).
+    type Valid = GpConfig;
+    type Error = ControllerConfigError;
+
+    fn validate(self) -> Result<GpConfig, ControllerConfigError> {
+        self.check()?;
+        Ok(self)
+    }
+}
+
 /// Settings of one adaptation controller (section 4 and section 5's values).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

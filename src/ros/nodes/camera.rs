@@ -14,47 +14,116 @@ use crate::ros::msg::builtin_interfaces::Time;
 use crate::ros::msg::diagnostic_msgs::DiagnosticStatus;
 use crate::ros::msg::sensor_msgs;
 use crate::ros::node::Node;
-use crate::ros::runner::{period_param, warn_sparsely, Context, NodeFailure as Failure, NodeTask};
+use crate::ros::params::{period, spec, ParamSpec, Range, SettingsError, NON_NEGATIVE};
+use crate::ros::runner::{warn_sparsely, Context, NodeFailure as Failure, NodeTask};
+use serde::{Deserialize, Serialize};
 use std::time::Duration;
 
-/// The camera configuration from the node's parameters (cv_camera names and defaults).
-fn config(node: &Node) -> Result<ValidCameraConfig, Failure> {
-    let d = CameraConfig::default();
-    let size = |name: &str| -> Result<Option<u32>, Failure> {
-        match node.param::<i64>(name)? {
-            None => Ok(None),
-            Some(v) => u32::try_from(v)
-                .map(Some)
-                .map_err(|_| Failure::Config(format!("{name}: {v} is out of range"))),
-        }
-    };
-    let backend: String = node.param_or("backend", d.backend.to_string())?;
-    let backend = Backend::parse(&backend).ok_or_else(|| {
-        Failure::Config(format!(
-            "backend: `{backend}` is not one of auto, v4l2, dc1394, ffmpeg, gstreamer, images"
-        ))
-    })?;
-    let device_id: i64 = node.param_or("device_id", i64::from(d.device_id))?;
-    let error_limit: i64 = node.param_or("error_limit", i64::from(d.error_limit))?;
-    let cfg = CameraConfig {
-        rate: node.param_or("rate", d.rate)?,
-        device_id: i32::try_from(device_id)
-            .map_err(|_| Failure::Config(format!("device_id: {device_id} is out of range")))?,
-        device_path: node.param_or("device_path", d.device_path.clone())?,
-        file: node.param_or("file", d.file.clone())?,
-        frame_id: node.param_or("frame_id", d.frame_id.clone())?,
-        image_width: size("image_width")?,
-        image_height: size("image_height")?,
-        camera_info_url: node.param_or("camera_info_url", d.camera_info_url.clone())?,
-        camera_name: node.param_or("camera_name", d.camera_name.clone())?,
-        rescale_camera_info: node.param_or("rescale_camera_info", d.rescale_camera_info)?,
-        backend,
-        error_limit: u32::try_from(error_limit)
-            .map_err(|_| Failure::Config(format!("error_limit: {error_limit} is out of range")))?,
-        ..d
-    };
-    cfg.validate().map_err(|e| Failure::Config(e.to_string()))
+/// camera_node's parameters: cv_camera's names and defaults ([`CameraConfig`]'s), ours, and
+/// the diagnostics period. A ROS parameter cannot be unset, so an image size of 0 keeps the
+/// device's own.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CameraParams {
+    /// Frames per second, Hz.
+    pub rate: f64,
+    /// Device index.
+    pub device_id: i32,
+    /// Device file; overrides `device_id` when not empty.
+    pub device_path: String,
+    /// Video file or image sequence; overrides the device when not empty.
+    pub file: String,
+    /// frame_id of the images.
+    pub frame_id: String,
+    /// Width to ask of the device; 0 keeps its default.
+    pub image_width: u32,
+    /// Height to ask of the device; 0 keeps its default.
+    pub image_height: u32,
+    /// camera_info YAML (`file:///...` or a path); empty for none.
+    pub camera_info_url: String,
+    /// Name in an empty calibration.
+    pub camera_name: String,
+    /// Rescale a calibration made at another size.
+    pub rescale_camera_info: bool,
+    /// Capture backend: auto, v4l2, dc1394, ffmpeg, gstreamer, images.
+    pub backend: String,
+    /// Consecutive failed reads before the device is reopened.
+    pub error_limit: u32,
+    /// Period of the /diagnostics status, s.
+    pub diagnostics_period: f64,
 }
+
+impl Default for CameraParams {
+    fn default() -> Self {
+        let d = CameraConfig::default();
+        CameraParams {
+            rate: d.rate,
+            device_id: d.device_id,
+            device_path: d.device_path,
+            file: d.file,
+            frame_id: d.frame_id,
+            image_width: d.image_width.unwrap_or(0),
+            image_height: d.image_height.unwrap_or(0),
+            camera_info_url: d.camera_info_url,
+            camera_name: d.camera_name,
+            rescale_camera_info: d.rescale_camera_info,
+            backend: d.backend.to_string(),
+            error_limit: d.error_limit,
+            diagnostics_period: 1.0,
+        }
+    }
+}
+
+impl Validate for CameraParams {
+    type Valid = (ValidCameraConfig, Duration);
+    type Error = SettingsError;
+
+    /// The camera's checked configuration and the diagnostics period.
+    fn validate(self) -> Result<(ValidCameraConfig, Duration), SettingsError> {
+        let backend = Backend::parse(&self.backend).ok_or_else(|| {
+            SettingsError::new(format!(
+                "backend: `{}` is not one of auto, v4l2, dc1394, ffmpeg, gstreamer, images",
+                self.backend
+            ))
+        })?;
+        let diagnostics_period = period("diagnostics_period", self.diagnostics_period)?;
+        let size = |v: u32| (v > 0).then_some(v);
+        let cfg = CameraConfig {
+            rate: self.rate,
+            device_id: self.device_id,
+            device_path: self.device_path,
+            file: self.file,
+            frame_id: self.frame_id,
+            image_width: size(self.image_width),
+            image_height: size(self.image_height),
+            camera_info_url: self.camera_info_url,
+            camera_name: self.camera_name,
+            rescale_camera_info: self.rescale_camera_info,
+            backend,
+            error_limit: self.error_limit,
+            ..CameraConfig::default()
+        }
+        .validate()
+        .map_err(|e| SettingsError::new(e.to_string()))?;
+        Ok((cfg, diagnostics_period))
+    }
+}
+
+/// What `ros2 param describe /camera_node NAME` says.
+pub const CAMERA_PARAMS: &[ParamSpec] = &[
+    spec("rate", "Frames per second returned, Hz; > 0, <= 1000", Range::Float(0.0, 1000.0)),
+    spec("device_id", "Device index (/dev/videoN, IIDC camera number); >= 0", Range::Int(0, i32::MAX as i64)),
+    spec("device_path", "Device file (/dev/video1), absolute; overrides device_id", Range::Any),
+    spec("file", "Video file or image sequence (frames/%04d.png); overrides the device", Range::Any),
+    spec("frame_id", "frame_id of the images; not empty", Range::Any),
+    spec("image_width", "Width to ask of the device, pixels; 0 keeps its default", Range::Int(0, u32::MAX as i64)),
+    spec("image_height", "Height to ask of the device, pixels; 0 keeps its default", Range::Int(0, u32::MAX as i64)),
+    spec("camera_info_url", "camera_info YAML (file:///path.yaml or a path); empty for none", Range::Any),
+    spec("camera_name", "Name in an empty calibration and in written camera_info files", Range::Any),
+    spec("rescale_camera_info", "Rescale a calibration made at another image size", Range::Any),
+    spec("backend", "Capture backend: auto, v4l2, dc1394, ffmpeg, gstreamer or images", Range::Any),
+    spec("error_limit", "Consecutive failed reads before the device is reopened; >= 1", Range::Int(1, u32::MAX as i64)),
+    spec("diagnostics_period", "Period of the /diagnostics status, s; > 0", NON_NEGATIVE),
+];
 
 /// The driver over OpenCV.
 #[cfg(feature = "camera")]
@@ -98,8 +167,9 @@ pub struct CameraNode {
 
 impl NodeTask for CameraNode {
     fn new(node: &Node) -> Result<Self, Failure> {
-        let cfg = config(node)?;
-        let diagnostics_period = period_param(node, "diagnostics_period", 1.0)?;
+        let params = node.params_over(CameraParams::default())?;
+        let (cfg, diagnostics_period) = params.clone().validate()?;
+        node.declare(&params, CAMERA_PARAMS)?;
         let images = node.publisher("camera/image_raw", Qos::sensor_data())?;
         let infos = node.publisher("camera/camera_info", Qos::sensor_data())?;
         Ok(CameraNode {
@@ -277,4 +347,24 @@ fn status(node: &Node, driver: &CameraDriver) -> DiagnosticStatus {
         b.add("last error", e);
     }
     b.build()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_parameter_is_described_and_defaults_pass() {
+        let p = CameraParams::default();
+        assert_eq!(
+            crate::ros::params::undescribed(&p, CAMERA_PARAMS),
+            Vec::<String>::new()
+        );
+        assert!(p.validate().is_ok());
+        let bad = CameraParams {
+            backend: "bogus".into(),
+            ..CameraParams::default()
+        };
+        assert!(bad.validate().unwrap_err().to_string().contains("backend"));
+    }
 }

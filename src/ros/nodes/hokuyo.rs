@@ -10,8 +10,11 @@ use crate::ros::handles::Publisher;
 use crate::ros::msg::diagnostic_msgs::DiagnosticStatus;
 use crate::ros::msg::sensor_msgs::LaserScan;
 use crate::ros::node::Node;
-use crate::ros::runner::{period_param, warn_sparsely, Context, NodeFailure as Failure, NodeTask};
+use crate::ros::params::{period, spec, ParamSpec, Range, SettingsError, NON_NEGATIVE};
+use crate::ros::runner::{warn_sparsely, Context, NodeFailure as Failure, NodeTask};
+use crate::scip::driver::ValidDriverConfig;
 use crate::scip::{ConnectionState, Diagnostics, Driver, DriverConfig};
+use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -20,41 +23,114 @@ use std::time::Duration;
 /// How long one driver call may wait for a scan before the loop checks for shutdown.
 const PUMP: Duration = Duration::from_millis(100);
 
-/// The driver configuration from the node's parameters (urg_node names and defaults).
-fn config(node: &Node) -> Result<DriverConfig, Failure> {
-    let d = DriverConfig::default();
-    let small = |name: &str, v: i64| -> Result<u8, Failure> {
-        u8::try_from(v).map_err(|_| Failure::Config(format!("{name}: {v} is out of range")))
-    };
-    let ip_port: i64 = node.param_or("ip_port", i64::from(d.ip_port))?;
-    let serial_baud: i64 = node.param_or("serial_baud", i64::from(d.serial_baud))?;
-    let error_limit: i64 = node.param_or("error_limit", i64::from(d.error_limit))?;
-    let scan_timeout: f64 = node.param_or("scan_timeout", d.scan_timeout.as_secs_f64())?;
-    if !(scan_timeout.is_finite() && scan_timeout > 0.0) {
-        return Err(Failure::Config(format!(
-            "scan_timeout: {scan_timeout} is not a positive time in seconds"
-        )));
-    }
-    Ok(DriverConfig {
-        serial_port: node.param_or("serial_port", d.serial_port.clone())?,
-        serial_baud: u32::try_from(serial_baud)
-            .map_err(|_| Failure::Config(format!("serial_baud: {serial_baud} is out of range")))?,
-        ip_address: node.param_or("ip_address", d.ip_address.clone())?,
-        ip_port: u16::try_from(ip_port)
-            .map_err(|_| Failure::Config(format!("ip_port: {ip_port} is out of range")))?,
-        laser_frame_id: node.param_or("laser_frame_id", d.laser_frame_id.clone())?,
-        angle_min: node.param_or("angle_min", d.angle_min)?,
-        angle_max: node.param_or("angle_max", d.angle_max)?,
-        publish_intensity: node.param_or("publish_intensity", d.publish_intensity)?,
-        skip: small("skip", node.param_or("skip", i64::from(d.skip))?)?,
-        cluster: small("cluster", node.param_or("cluster", i64::from(d.cluster))?)?,
-        calibrate_time: node.param_or("calibrate_time", d.calibrate_time)?,
-        error_limit: u32::try_from(error_limit)
-            .map_err(|_| Failure::Config(format!("error_limit: {error_limit} is out of range")))?,
-        scan_timeout: Duration::from_secs_f64(scan_timeout),
-        ..d
-    })
+/// hokuyo_node's parameters: urg_node's names and defaults ([`DriverConfig`]'s), and the
+/// diagnostics period.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HokuyoParams {
+    /// Serial device (used when `ip_address` is empty).
+    pub serial_port: String,
+    /// Serial bit rate.
+    pub serial_baud: u32,
+    /// Ethernet models: the sensor's address; empty means serial.
+    pub ip_address: String,
+    /// Ethernet port.
+    pub ip_port: u16,
+    /// TF frame of the scans.
+    pub laser_frame_id: String,
+    /// First angle to measure, rad.
+    pub angle_min: f64,
+    /// Last angle, rad.
+    pub angle_max: f64,
+    /// Ask for intensities.
+    pub publish_intensity: bool,
+    /// Scans the device skips between two sent ones.
+    pub skip: u8,
+    /// Adjacent steps grouped into one range.
+    pub cluster: u8,
+    /// Calibrate device time against host time at each connection.
+    pub calibrate_time: bool,
+    /// Consecutive errors tolerated before reconnecting.
+    pub error_limit: u32,
+    /// No valid scan for this long: reconnect, s.
+    pub scan_timeout: f64,
+    /// Period of the /diagnostics status, s.
+    pub diagnostics_period: f64,
 }
+
+impl Default for HokuyoParams {
+    fn default() -> Self {
+        let d = DriverConfig::default();
+        HokuyoParams {
+            serial_port: d.serial_port,
+            serial_baud: d.serial_baud,
+            ip_address: d.ip_address,
+            ip_port: d.ip_port,
+            laser_frame_id: d.laser_frame_id,
+            angle_min: d.angle_min,
+            angle_max: d.angle_max,
+            publish_intensity: d.publish_intensity,
+            skip: d.skip,
+            cluster: d.cluster,
+            calibrate_time: d.calibrate_time,
+            error_limit: d.error_limit,
+            scan_timeout: d.scan_timeout.as_secs_f64(),
+            diagnostics_period: 1.0,
+        }
+    }
+}
+
+impl Validate for HokuyoParams {
+    type Valid = (ValidDriverConfig, Duration);
+    type Error = SettingsError;
+
+    /// The driver's checked configuration and the diagnostics period.
+    fn validate(self) -> Result<(ValidDriverConfig, Duration), SettingsError> {
+        let s = self.scan_timeout;
+        if !(s.is_finite() && s > 0.0) {
+            return Err(SettingsError::new(format!(
+                "scan_timeout: {s} is not a positive time in seconds"
+            )));
+        }
+        let diagnostics_period = period("diagnostics_period", self.diagnostics_period)?;
+        let cfg = DriverConfig {
+            serial_port: self.serial_port,
+            serial_baud: self.serial_baud,
+            ip_address: self.ip_address,
+            ip_port: self.ip_port,
+            laser_frame_id: self.laser_frame_id,
+            angle_min: self.angle_min,
+            angle_max: self.angle_max,
+            publish_intensity: self.publish_intensity,
+            skip: self.skip,
+            cluster: self.cluster,
+            calibrate_time: self.calibrate_time,
+            error_limit: self.error_limit,
+            scan_timeout: Duration::from_secs_f64(s),
+            ..DriverConfig::default()
+        }
+        .validate()
+        .map_err(|e| SettingsError::new(e.to_string()))?;
+        Ok((cfg, diagnostics_period))
+    }
+}
+
+/// What `ros2 param describe /hokuyo_node NAME` says.
+pub const HOKUYO_PARAMS: &[ParamSpec] = &[
+    spec("serial_port", "Serial device, used when ip_address is empty", Range::Any),
+    spec("serial_baud", "Serial bit rate (RS-232 models); > 0", Range::Int(0, u32::MAX as i64)),
+    spec("ip_address", "Ethernet models: the sensor's address; empty for serial", Range::Any),
+    spec("ip_port", "Ethernet port; > 0 with ip_address", Range::Int(0, u16::MAX as i64)),
+    spec("laser_frame_id", "TF frame of the scans", Range::Any),
+    spec("angle_min", "First angle to measure, rad; <= angle_max (clamped to the device's)", Range::Any),
+    spec("angle_max", "Last angle to measure, rad (clamped to the device's)", Range::Any),
+    spec("publish_intensity", "Ask for intensities (ME), MD on models without", Range::Any),
+    spec("skip", "Scans the device skips between two sent ones; 0 to 9", Range::Int(0, 9)),
+    spec("cluster", "Adjacent steps grouped into one range; 1 to 99", Range::Int(1, 99)),
+    spec("calibrate_time", "Calibrate device time against host time (TM) at each connection", Range::Any),
+    spec("error_limit", "Consecutive errors tolerated before reconnecting; >= 1", Range::Int(1, u32::MAX as i64)),
+    spec("scan_timeout", "No valid scan for this long: reconnect, s; >= 0.1", Range::Float(0.1, f64::MAX)),
+    spec("diagnostics_period", "Period of the /diagnostics status, s; > 0", NON_NEGATIVE),
+];
 
 /// The laser as a node: [`NodeTask`] for hokuyo_node.
 pub struct HokuyoNode {
@@ -71,10 +147,9 @@ pub struct HokuyoNode {
 
 impl NodeTask for HokuyoNode {
     fn new(node: &Node) -> Result<Self, Failure> {
-        let cfg = config(node)?
-            .validate()
-            .map_err(|e| Failure::Config(e.to_string()))?;
-        let diagnostics_period = period_param(node, "diagnostics_period", 1.0)?;
+        let params = node.params_over(HokuyoParams::default())?;
+        let (cfg, diagnostics_period) = params.clone().validate()?;
+        node.declare(&params, HOKUYO_PARAMS)?;
         let scans = node.publisher::<LaserScan>("scan", Qos::sensor_data())?;
         let driver = Driver::new(cfg);
         let frame_id = driver.config().laser_frame_id.clone();
@@ -241,4 +316,24 @@ fn status(node: &Node, d: &Diagnostics, frame_id: &str) -> DiagnosticStatus {
         b.add("last error", e);
     }
     b.hardware_id(hardware_id).build()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_parameter_is_described_and_defaults_pass() {
+        let p = HokuyoParams::default();
+        assert_eq!(
+            crate::ros::params::undescribed(&p, HOKUYO_PARAMS),
+            Vec::<String>::new()
+        );
+        assert!(p.validate().is_ok());
+        let bad = HokuyoParams {
+            cluster: 0,
+            ..HokuyoParams::default()
+        };
+        assert!(bad.validate().unwrap_err().to_string().contains("cluster"));
+    }
 }

@@ -3,12 +3,14 @@
 //! the binary's documentation (`src/bin/radae_node.rs`).
 
 use crate::checked::Validate;
+use crate::learn::config::{ModelKind, ValidLearnerConfig, MAX_LAYERS};
 use crate::learn::model::Model;
 use crate::learn::{checkpoint, Adaptation, Learner, TrainReport};
 use crate::method::{Method, Tuning};
 use crate::nav::episode::{EpisodeLoop, Next};
 use crate::nav::metrics::{windows, WINDOW};
 use crate::nav::select::SelectionConfig;
+use crate::nav::navigator::ValidNavConfig;
 use crate::nav::{Choice, EpisodeRecord, NavConfig, Navigator};
 use crate::preprocess::{preprocess, Observation};
 use crate::ros::backend::Qos;
@@ -24,7 +26,11 @@ use crate::ros::msg::radae_nav::{
 use crate::ros::msg::sensor_msgs;
 use crate::ros::nav::{self as navmsg, AwaitedMove, StatusOutcome};
 use crate::ros::node::Node;
+use crate::ros::params::{
+    spec, ParamSpec, Range, SettingsError, AT_LEAST_ONE, COUNT, NON_NEGATIVE, PROBABILITY,
+};
 use crate::ros::runner::{Context, NodeFailure, NodeTask};
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -40,34 +46,191 @@ fn adaptation(a: Option<Adaptation>) -> (&'static str, i32) {
     a.map_or(("", -1), |a| (a.name(), a.layer().map_or(-1, |l| l as i32)))
 }
 
-/// A fresh learner of `kind` under `method`'s settings; a bad `layers` is an error naming
-/// the parameter (the learner's own check), never a panic.
-fn build_model(kind: &str, layers: usize, seed: u64, method: Method) -> Result<Model, NodeFailure> {
-    // The experiment's names, so `model` takes what `--models` takes.
-    let k = kind
-        .parse::<crate::experiment::config::Policy>()
-        .ok()
-        .and_then(|m| m.learner())
-        .ok_or_else(|| NodeFailure::Config(format!("model `{kind}`: radae, sdae or lr")))?;
-    let cfg = method
-        .learner_params(k, layers, &Tuning::default())
-        .with_seed(seed)
-        .validate()
-        .map_err(|e| NodeFailure::Config(format!("model parameters: {e}")))?;
-    Ok(Model::new(cfg))
+/// radae_node's parameters: the learner, the method and its navigation loop (the loop's
+/// fields at the top level, `selection.mu1` nested), checkpoints and `paused`. The loop's
+/// defaults are the method's ([`RadaeParams::for_method`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RadaeParams {
+    /// The learner: radae, sdae or lr.
+    #[serde(with = "model_name")]
+    pub model: ModelKind,
+    /// Hidden layers of RA-DAE or SDAE (1 to [`MAX_LAYERS`]; LR has none).
+    pub layers: usize,
+    /// Seed of the learner and of eq. 5's draws.
+    pub seed: u64,
+    /// Checkpoint file: resumed from when it exists, saved to; empty for none.
+    pub checkpoint: String,
+    /// Episodes between checkpoints (0 is every episode).
+    pub checkpoint_period: u64,
+    /// Frames kept per second of camera time (the paper's 10 Hz).
+    pub frame_rate: f64,
+    /// The named preset of the whole method ([`Method`]).
+    pub method: Method,
+    /// Hold the next move while true (live).
+    pub paused: bool,
+    /// The navigation loop ([`NavConfig`]); `selection` is live.
+    #[serde(flatten)]
+    pub nav: NavConfig,
 }
 
-/// The model to run: the checkpoint's when there is one, else a fresh `kind`.
+impl Default for RadaeParams {
+    fn default() -> Self {
+        RadaeParams::for_method(Method::default())
+    }
+}
+
+impl RadaeParams {
+    /// The defaults under `method`: its navigation loop.
+    pub fn for_method(method: Method) -> Self {
+        RadaeParams {
+            model: ModelKind::Radae,
+            layers: 1,
+            seed: 1,
+            checkpoint: String::new(),
+            checkpoint_period: 25,
+            frame_rate: 10.0,
+            method,
+            paused: false,
+            nav: method.nav(),
+        }
+    }
+}
+
+/// [`RadaeParams`] checked: the loop, the learner's configuration (used when no checkpoint
+/// is resumed) and the node's own settings.
+pub struct ValidRadaeParams {
+    /// The checked navigation loop.
+    pub nav: ValidNavConfig,
+    /// A fresh learner's checked configuration.
+    pub learner: ValidLearnerConfig,
+    /// The checkpoint file, if any.
+    pub checkpoint: Option<PathBuf>,
+    /// Episodes between checkpoints.
+    pub checkpoint_period: u64,
+    /// Frames kept per second (> 0).
+    pub frame_rate: f64,
+}
+
+impl Validate for RadaeParams {
+    type Valid = ValidRadaeParams;
+    type Error = SettingsError;
+
+    fn validate(self) -> Result<ValidRadaeParams, SettingsError> {
+        let bad = SettingsError::new;
+        if !(self.frame_rate.is_finite() && self.frame_rate > 0.0) {
+            return Err(bad(format!(
+                "frame_rate: {} is not a positive rate in Hz",
+                self.frame_rate
+            )));
+        }
+        let nav = self
+            .nav
+            .validate()
+            .map_err(|e| bad(format!("navigation parameters: {e}")))?;
+        let learner = self
+            .method
+            .learner_params(self.model, self.layers, &Tuning::default())
+            .with_seed(self.seed)
+            .validate()
+            .map_err(|e| bad(format!("model parameters: {e}")))?;
+        Ok(ValidRadaeParams {
+            nav,
+            learner,
+            checkpoint: (!self.checkpoint.is_empty()).then(|| PathBuf::from(self.checkpoint)),
+            checkpoint_period: self.checkpoint_period,
+            frame_rate: self.frame_rate,
+        })
+    }
+}
+
+/// [`ModelKind`] by its command-line name (`radae`), not its variant name.
+mod model_name {
+    use crate::learn::config::ModelKind;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(k: &ModelKind, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(k.name())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<ModelKind, D::Error> {
+        let name = String::deserialize(d)?;
+        name.parse()
+            .map_err(|_| serde::de::Error::custom(format!("model `{name}`: radae, sdae or lr")))
+    }
+}
+
+/// What `ros2 param describe /radae_node NAME` says.
+pub const RADAE_PARAMS: &[ParamSpec] = &[
+    spec("model", "The learner: radae, sdae or lr", Range::Any),
+    spec(
+        "layers",
+        "Hidden layers of RA-DAE or SDAE (LR has none); 1 to 6",
+        Range::Int(1, MAX_LAYERS as i64),
+    ),
+    spec("seed", "Seed of the learner and of eq. 5's draws", COUNT),
+    spec(
+        "checkpoint",
+        "Checkpoint file, resumed from when it exists and saved to; empty for none",
+        Range::Any,
+    ),
+    spec(
+        "checkpoint_period",
+        "Episodes between checkpoints (0: every episode)",
+        COUNT,
+    ),
+    spec(
+        "frame_rate",
+        "Camera frames kept per second of stamp time, Hz; > 0",
+        NON_NEGATIVE,
+    ),
+    spec(
+        "method",
+        "Named preset of the method: paper or dense; sets the loop's defaults",
+        Range::Any,
+    ),
+    spec("paused", "Hold the next move while true (live)", Range::Any),
+    spec(
+        "selection.mu1",
+        "Eq. 5's mu1: a move is a candidate above this probability; <= mu2 (live)",
+        PROBABILITY,
+    ),
+    spec(
+        "selection.mu2",
+        "Eq. 5's mu2: candidates all above this are drawn at random; >= mu1 (live)",
+        PROBABILITY,
+    ),
+    spec("batch_size", "Images per decision's batch; >= 1", AT_LEAST_ONE),
+    spec(
+        "trap_bumps",
+        "Bumps in a row from one pose before a recovery turn (0: never)",
+        COUNT,
+    ),
+    spec(
+        "selection_mode",
+        "How the move is chosen among the candidates: eq5 or greedy",
+        Range::Any,
+    ),
+    spec(
+        "supervision",
+        "What labels a decision's images: bump (Algorithm 1) or laser",
+        Range::Any,
+    ),
+    spec(
+        "escape",
+        "Turn half a turn in place when no head is above mu1",
+        Range::Any,
+    ),
+];
+
+/// The model to run: the checkpoint's when there is one, else a fresh one of `learner`.
 fn load_or_build(
     node: &Node,
     ckpt: Option<&Path>,
-    kind: &str,
-    layers: usize,
-    seed: u64,
-    method: Method,
+    learner: ValidLearnerConfig,
 ) -> Result<Model, NodeFailure> {
+    let kind = learner.kind.name();
     let Some(p) = ckpt.filter(|p| p.exists()) else {
-        return build_model(kind, layers, seed, method);
+        return Ok(Model::new(learner));
     };
     let m = checkpoint::load(p).map_err(|e| NodeFailure::Config(format!("cannot resume: {e}")))?;
     node.info(format!(
@@ -177,35 +340,28 @@ pub struct RadaeNode {
 
 impl NodeTask for RadaeNode {
     fn new(node: &Node) -> Result<Self, NodeFailure> {
-        let kind: String = node.param_or("model", "radae".to_string())?;
-        let layers: usize = node.param_or("layers", 1)?;
-        let seed: u64 = node.param_or("seed", 1)?;
-        let ckpt: String = node.param_or("checkpoint", String::new())?;
-        let period: u64 = node.param_or("checkpoint_period", 25)?;
-        let frame_rate: f64 = node.param_or("frame_rate", 10.0)?;
-        let method: String = node.param_or("method", "paper".to_string())?;
-        let method: Method = method
-            .parse()
-            .map_err(|e: String| NodeFailure::Config(format!("method: {e}")))?;
-        // The method's loop, with any of its fields set as parameters on top.
-        let nav_cfg: NavConfig = node.params_over(method.nav())?;
-        let selection = nav_cfg.selection;
-        let nav_cfg = nav_cfg
-            .validate()
-            .map_err(|e| NodeFailure::Config(format!("navigation parameters: {e}")))?;
-        let path = (!ckpt.is_empty()).then(|| PathBuf::from(ckpt));
-        let model = load_or_build(node, path.as_deref(), &kind, layers, seed, method)?;
+        // The method sets the loop's defaults, so it is read first; then the whole struct
+        // over that method's defaults.
+        let method = node.params_over(RadaeParams::default())?.method;
+        let params = node.params_over(RadaeParams::for_method(method))?;
+        let valid = params.clone().validate()?;
+        node.declare(&params, RADAE_PARAMS)?;
+        let model = load_or_build(node, valid.checkpoint.as_deref(), valid.learner)?;
         let io = Io::new(node)?;
-        let nav = Navigator::new(nav_cfg, seed ^ 0x5EED_0001);
-        let paused: bool = node.param_or("paused", false)?;
+        let nav = Navigator::new(valid.nav, params.seed ^ 0x5EED_0001);
+        let paused = params.paused;
         let live = Live {
             paused,
             paused_live: node.live_params("paused", paused, |_| Ok(()))?,
-            selection: node.live_params("selection", selection, |s: &SelectionConfig| {
-                s.validate().map(|_| ()).map_err(|e| e.to_string())
-            })?,
+            selection: node.live_params(
+                "selection",
+                params.nav.selection,
+                |s: &SelectionConfig| s.validate().map(|_| ()).map_err(|e| e.to_string()),
+            )?,
             paused_logged: false,
         };
+        let (path, period, frame_rate) =
+            (valid.checkpoint, valid.checkpoint_period, valid.frame_rate);
         Ok(RadaeNode {
             io,
             live,
@@ -552,5 +708,30 @@ impl RadaeNode {
         .with("images_decode_errors", images.decode_errors().0)
         .with("stale_statuses", d.get(STALE_STATUS))
         .build()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_parameter_is_described_and_defaults_pass() {
+        for method in [Method::Paper, Method::Dense] {
+            let p = RadaeParams::for_method(method);
+            assert_eq!(
+                crate::ros::params::undescribed(&p, RADAE_PARAMS),
+                Vec::<String>::new()
+            );
+            assert!(p.validate().is_ok());
+        }
+        let v = crate::ros::params::exact_value(&RadaeParams::default()).unwrap();
+        assert_eq!(v["model"], "radae");
+        assert_eq!(v["selection"]["mu1"].as_f64(), Some(0.45));
+        let bad = RadaeParams {
+            layers: 9,
+            ..RadaeParams::default()
+        };
+        assert!(bad.validate().is_err());
     }
 }

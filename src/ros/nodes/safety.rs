@@ -14,10 +14,121 @@ use crate::ros::msg::radae_nav::{BumpEvent, MoveCommand, MoveLabels, MoveStatus}
 use crate::ros::msg::{geometry_msgs, nav_msgs, sensor_msgs};
 use crate::ros::nav as navmsg;
 use crate::ros::node::Node;
-use crate::ros::runner::{period_param, Context, NodeFailure, NodeTask};
-use crate::safety::{SafetyConfig, SafetyEvent, SafetyLayer, SafetyState};
+use crate::ros::params::{period, spec, ParamSpec, Range, SettingsError, AT_LEAST_ONE, NON_NEGATIVE};
+use crate::ros::runner::{Context, NodeFailure, NodeTask};
+use crate::safety::{SafetyConfig, SafetyEvent, SafetyLayer, SafetyState, ValidSafetyConfig};
 use crate::Action;
+use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
+
+/// safety_node's parameters: the safety layer's configuration (its fields at the top level,
+/// as a params file or `-p stop_distance:=0.2` names them) and the node's own.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SafetyParams {
+    /// The safety layer ([`SafetyConfig`]).
+    #[serde(flatten)]
+    pub safety: SafetyConfig,
+    /// Angle of the recovery turn radae_node asks for when trapped, rad (default pi).
+    pub recovery_angle: f64,
+    /// Period of the /diagnostics status, s (default 1).
+    pub diagnostics_period: f64,
+}
+
+impl Default for SafetyParams {
+    fn default() -> Self {
+        SafetyParams {
+            safety: SafetyConfig::default(),
+            recovery_angle: std::f64::consts::PI,
+            diagnostics_period: 1.0,
+        }
+    }
+}
+
+/// [`SafetyParams`] checked: the layer's configuration and the node's periods.
+pub struct ValidSafetyParams {
+    /// The checked layer configuration.
+    pub safety: ValidSafetyConfig,
+    /// The recovery turn, rad (finite).
+    pub recovery_angle: f64,
+    /// The diagnostics period.
+    pub diagnostics_period: Duration,
+}
+
+impl Validate for SafetyParams {
+    type Valid = ValidSafetyParams;
+    type Error = SettingsError;
+
+    fn validate(self) -> Result<ValidSafetyParams, Self::Error> {
+        let bad = SettingsError::new;
+        if !self.recovery_angle.is_finite() {
+            return Err(bad(format!(
+                "recovery_angle: {} is not a finite angle",
+                self.recovery_angle
+            )));
+        }
+        let diagnostics_period = period("diagnostics_period", self.diagnostics_period)?;
+        let safety = self
+            .safety
+            .validate()
+            .map_err(|e| bad(format!("safety parameters: {e}")))?;
+        Ok(ValidSafetyParams {
+            safety,
+            recovery_angle: self.recovery_angle,
+            diagnostics_period,
+        })
+    }
+}
+
+/// What `ros2 param describe /safety_node NAME` says: every leaf of [`SafetyParams`] but
+/// `rear_sector` (unset by default: a front-mounted laser sees nothing behind).
+pub const SAFETY_PARAMS: &[ParamSpec] = &[
+    spec("robot_radius", "Radius of the robot's circular footprint, m; > 0", NON_NEGATIVE),
+    spec("laser_pose.x", "Laser frame x in the base frame, m", Range::Any),
+    spec("laser_pose.y", "Laser frame y in the base frame, m", Range::Any),
+    spec("laser_pose.theta", "Laser frame heading in the base frame, rad", Range::Any),
+    spec("margin", "Clearance kept to every obstacle, m; >= 0", NON_NEGATIVE),
+    spec(
+        "stop_distance",
+        "Stop when the robot could travel at most this far before its clearance falls to \
+         margin, m; > 0 and at least the braking distance at max_linear_speed plus one scan \
+         period of travel",
+        NON_NEGATIVE,
+    ),
+    spec(
+        "turn_stop_distance",
+        "stop_distance for in-place turns, m; >= -margin",
+        Range::Any,
+    ),
+    spec("brake_deceleration", "Deceleration on a zero command, m/s^2; > 0", NON_NEGATIVE),
+    spec("straight_sector.min", "First bearing checked for straight moves, rad; min < max, max - min <= 2 pi", Range::Any),
+    spec("straight_sector.max", "Last bearing checked for straight moves, rad", Range::Any),
+    spec("turn_sector.min", "First bearing checked for a left turn (mirrored for right), rad; min < max, max - min <= 2 pi", Range::Any),
+    spec("turn_sector.max", "Last bearing checked for a left turn, rad", Range::Any),
+    spec("min_consecutive_beams", "In-path beams in a row within stop_distance for a bump; >= 1", AT_LEAST_ONE),
+    spec("hysteresis", "A blocked direction clears this much beyond its threshold, m; >= 0", NON_NEGATIVE),
+    spec("scan_period", "Nominal scan period, s; > 0", NON_NEGATIVE),
+    spec("watchdog_timeout", "No scan or odometry for this long stops the robot, s; > scan_period", NON_NEGATIVE),
+    spec("teleop_timeout", "A teleoperation command is obeyed this long, s; > 0", NON_NEGATIVE),
+    spec("max_linear_speed", "Forward speed limit, m/s; > 0", NON_NEGATIVE),
+    spec("max_angular_speed", "Turn-rate limit, rad/s; > 0", NON_NEGATIVE),
+    spec("max_linear_accel", "Linear acceleration limit, m/s^2; > 0", NON_NEGATIVE),
+    spec("max_angular_accel", "Angular acceleration limit, rad/s^2; > 0", NON_NEGATIVE),
+    spec("reverse_speed", "Speed reversing to the last safe pose, m/s; > 0, <= max_linear_speed", NON_NEGATIVE),
+    spec("move_delta", "Drive length of every move (delta), m; > 0", NON_NEGATIVE),
+    spec("turn_angle", "Rotation of L and R before their drive, rad; > 0, <= pi", Range::Float(0.0, std::f64::consts::PI)),
+    spec("goal_tolerance", "A drive is complete this close to its goal, m; > 0, < reverse_position_tolerance", NON_NEGATIVE),
+    spec("goal_angle_tolerance", "A rotation is complete this close to its goal, rad; > 0, < reverse_heading_tolerance", NON_NEGATIVE),
+    spec("reverse_position_tolerance", "A reverse ends this close to the last safe pose, m; > 0", NON_NEGATIVE),
+    spec("reverse_heading_tolerance", "A reverse ends this close to the last safe heading, rad; > 0", NON_NEGATIVE),
+    spec("reverse_timeout", "A reverse is abandoned after this long, s; > 0 and long enough for a full reverse", NON_NEGATIVE),
+    spec("move_timeout", "A move is abandoned after this long, s; > 0 and long enough for a move", NON_NEGATIVE),
+    spec("settle_timeout", "After a bump, wait this long at most for the robot to stop, s; >= 0", NON_NEGATIVE),
+    spec("path_spacing", "Spacing of the recorded path's poses, m (rad for turns); > 0", NON_NEGATIVE),
+    spec("near_miss_bin_width", "Width of a near-miss histogram bin, m; > 0", NON_NEGATIVE),
+    spec("near_miss_bins", "Near-miss histogram bins; >= 1", AT_LEAST_ONE),
+    spec("recovery_angle", "Angle of the recovery turn when trapped, rad; finite", Range::Any),
+    spec("diagnostics_period", "Period of the /diagnostics status, s; > 0", NON_NEGATIVE),
+];
 
 // Drop causes, as `Dropped` counts them.
 /// Scans whose geometry fields are unusable.
@@ -98,12 +209,13 @@ pub struct SafetyNode {
 
 impl NodeTask for SafetyNode {
     fn new(node: &Node) -> Result<Self, NodeFailure> {
-        let cfg = node.params_over(SafetyConfig::default())?;
-        let cfg = cfg
-            .validate()
-            .map_err(|e| NodeFailure::Config(format!("safety parameters: {e}")))?;
-        let recovery_angle: f64 = node.param_or("recovery_angle", std::f64::consts::PI)?;
-        let diagnostics_period = period_param(node, "diagnostics_period", 1.0)?;
+        let params = node.params_over(SafetyParams::default())?;
+        let ValidSafetyParams {
+            safety: cfg,
+            recovery_angle,
+            diagnostics_period,
+        } = params.clone().validate()?;
+        node.declare(&params, SAFETY_PARAMS)?;
         let scan_period = cfg.scan_period;
         let layer = SafetyLayer::new(cfg);
         let io = Io::new(node)?;
@@ -380,5 +492,26 @@ impl SafetyNode {
             .with("near_miss_overflow", d.near_miss.overflow)
             .with("time_since_last_scan", since)
             .build()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_parameter_is_described_and_defaults_pass() {
+        let p = SafetyParams::default();
+        assert_eq!(
+            crate::ros::params::undescribed(&p, SAFETY_PARAMS),
+            Vec::<String>::new()
+        );
+        assert!(p.validate().is_ok());
+        let bad = SafetyParams {
+            diagnostics_period: 0.0,
+            ..SafetyParams::default()
+        };
+        let e = bad.validate().err().unwrap().to_string();
+        assert!(e.contains("diagnostics_period"), "{e}");
     }
 }

@@ -12,56 +12,112 @@ use crate::ros::msg::{geometry_msgs, nav_msgs, rosgraph_msgs, sensor_msgs, tf2_m
 use crate::ros::nav as navmsg;
 use crate::ros::node::Node;
 use crate::ros::runner::{Context, NodeFailure, NodeTask};
+use crate::checked::Validate;
+use crate::ros::params::{spec, ParamSpec, Range, SettingsError, COUNT, NON_NEGATIVE};
 use crate::sim::Simulator;
+use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
 
-/// The node's parameters.
-struct Settings {
-    world: String,
-    start: usize,
-    seed: u64,
-    rate: f64,
-    camera_rate: f64,
-    width: u32,
-    height: u32,
-    encoding: String,
-    sim_speed: f64,
-    publish_clock: bool,
-    lockstep: bool,
-    lockstep_timeout: f64,
+/// sim_node's parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimParams {
+    /// The world: a built-in name or a map file.
+    pub world: String,
+    /// Index of the start pose in the world's list.
+    pub start: usize,
+    /// Seed of the simulator's noise.
+    pub seed: u64,
+    /// Simulation steps per second (and scans: one per step), Hz.
+    pub rate: f64,
+    /// Camera frames per second, Hz.
+    pub camera_rate: f64,
+    /// Camera image width, pixels.
+    pub image_width: u32,
+    /// Camera image height, pixels.
+    pub image_height: u32,
+    /// Image encoding: rgb8 or bgr8.
+    pub encoding: String,
+    /// Simulated seconds per wall second.
+    pub sim_speed: f64,
+    /// Publish simulated time on /clock.
+    pub publish_clock: bool,
+    /// Wait for the command answering each scan before the next step.
+    pub lockstep: bool,
+    /// How long a lockstep step waits for that command, s.
+    pub lockstep_timeout: f64,
 }
 
-impl Settings {
-    fn read(node: &Node) -> Result<Self, NodeFailure> {
-        let s = Settings {
-            world: node.param_or("world", "indoor".to_string())?,
-            start: node.param_or("start", 0)?,
-            seed: node.param_or("seed", 1)?,
-            rate: node.param_or("rate", 40.0)?,
-            camera_rate: node.param_or("camera_rate", 10.0)?,
-            width: node.param_or("image_width", 640)?,
-            height: node.param_or("image_height", 480)?,
-            encoding: node.param_or("encoding", "rgb8".to_string())?,
-            sim_speed: node.param_or("sim_speed", 1.0)?,
-            publish_clock: node.param_or("publish_clock", true)?,
-            lockstep: node.param_or("lockstep", false)?,
-            lockstep_timeout: node.param_or("lockstep_timeout", 0.5)?,
-        };
-        let (rate, camera_rate, sim_speed) = (s.rate, s.camera_rate, s.sim_speed);
+impl Default for SimParams {
+    fn default() -> Self {
+        SimParams {
+            world: "indoor".into(),
+            start: 0,
+            seed: 1,
+            rate: 40.0,
+            camera_rate: 10.0,
+            image_width: 640,
+            image_height: 480,
+            encoding: "rgb8".into(),
+            sim_speed: 1.0,
+            publish_clock: true,
+            lockstep: false,
+            lockstep_timeout: 0.5,
+        }
+    }
+}
+
+/// [`SimParams`] that passed [`Validate::validate`]: positive rates, a known encoding.
+pub struct ValidSimParams(SimParams);
+
+impl std::ops::Deref for ValidSimParams {
+    type Target = SimParams;
+    fn deref(&self) -> &SimParams {
+        &self.0
+    }
+}
+
+impl Validate for SimParams {
+    type Valid = ValidSimParams;
+    type Error = SettingsError;
+
+    fn validate(self) -> Result<ValidSimParams, SettingsError> {
+        let (rate, camera_rate, sim_speed) = (self.rate, self.camera_rate, self.sim_speed);
         if !(rate > 0.0 && camera_rate > 0.0 && sim_speed > 0.0) {
-            return Err(NodeFailure::Config(format!(
+            return Err(SettingsError::new(format!(
                 "rate {rate}, camera_rate {camera_rate} and sim_speed {sim_speed} must be positive"
             )));
         }
-        if s.encoding != "rgb8" && s.encoding != "bgr8" {
-            return Err(NodeFailure::Config(format!(
-                "encoding `{}`: rgb8 or bgr8",
-                s.encoding
+        if !(self.lockstep_timeout.is_finite() && self.lockstep_timeout >= 0.0) {
+            return Err(SettingsError::new(format!(
+                "lockstep_timeout: {} is not a time in seconds",
+                self.lockstep_timeout
             )));
         }
-        Ok(s)
+        if self.encoding != "rgb8" && self.encoding != "bgr8" {
+            return Err(SettingsError::new(format!(
+                "encoding `{}`: rgb8 or bgr8",
+                self.encoding
+            )));
+        }
+        Ok(ValidSimParams(self))
     }
 }
+
+/// What `ros2 param describe /sim_node NAME` says.
+pub const SIM_PARAMS: &[ParamSpec] = &[
+    spec("world", "The world: a built-in name (indoor, corridor...) or a map file", Range::Any),
+    spec("start", "Index of the start pose in the world's list", COUNT),
+    spec("seed", "Seed of the simulator's noise", COUNT),
+    spec("rate", "Simulation steps (and scans) per second, Hz; > 0", NON_NEGATIVE),
+    spec("camera_rate", "Camera frames per second, Hz; > 0", NON_NEGATIVE),
+    spec("image_width", "Camera image width, pixels", Range::Int(0, u32::MAX as i64)),
+    spec("image_height", "Camera image height, pixels", Range::Int(0, u32::MAX as i64)),
+    spec("encoding", "Image encoding: rgb8 or bgr8", Range::Any),
+    spec("sim_speed", "Simulated seconds per wall second; > 0", NON_NEGATIVE),
+    spec("publish_clock", "Publish simulated time on /clock", Range::Any),
+    spec("lockstep", "Wait for the command answering each scan before the next step", Range::Any),
+    spec("lockstep_timeout", "How long a lockstep step waits for its command, s; >= 0", NON_NEGATIVE),
+];
 
 /// The node's topics.
 struct Io {
@@ -95,7 +151,7 @@ impl Io {
 
 /// The simulator as a node: [`NodeTask`] for sim_node.
 pub struct SimNode {
-    s: Settings,
+    s: ValidSimParams,
     io: Io,
     sim: Simulator,
     dt: f64,
@@ -110,7 +166,9 @@ pub struct SimNode {
 
 impl NodeTask for SimNode {
     fn new(node: &Node) -> Result<Self, NodeFailure> {
-        let s = Settings::read(node)?;
+        let params = node.params_over(SimParams::default())?;
+        let s = params.clone().validate()?;
+        node.declare(&params, SIM_PARAMS)?;
         let sim = Simulator::load(&s.world, s.start, s.seed)
             .map_err(|e| NodeFailure::Config(format!("world `{}`: {e}", s.world)))?;
         let io = Io::new(node, s.publish_clock)?;
@@ -148,8 +206,8 @@ impl NodeTask for SimNode {
             s.start,
             s.seed,
             s.rate,
-            s.width,
-            s.height,
+            s.image_width,
+            s.image_height,
             s.encoding,
             s.camera_rate,
             s.sim_speed,
@@ -213,7 +271,7 @@ impl SimNode {
             transforms: vec![convert::transform(now, "odom", "base_link", &odom.pose)],
         })?;
         if self.step % self.camera_every == 0 {
-            let frame = sim.render_rgb(s.width as usize, s.height as usize);
+            let frame = sim.render_rgb(s.image_width as usize, s.image_height as usize);
             let mut msg = convert::image_to_msg(&frame, "camera");
             if s.encoding == "bgr8" {
                 for px in msg.data.chunks_exact_mut(3) {
@@ -222,7 +280,7 @@ impl SimNode {
                 msg.encoding = "bgr8".into();
             }
             io.image.publish(msg)?;
-            let info = convert::camera_info(now, "camera", s.width, s.height, self.hfov);
+            let info = convert::camera_info(now, "camera", s.image_width, s.image_height, self.hfov);
             io.info.publish(info)?;
         }
         if self.step % (s.rate as u64).max(1) == 0 {
@@ -233,5 +291,25 @@ impl SimNode {
         // The scan last: a lockstep safety node answers it with the next command.
         io.scan
             .publish(convert::laser_scan_to_msg(&sim.laser_scan(), "laser"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_parameter_is_described_and_defaults_pass() {
+        let p = SimParams::default();
+        assert_eq!(
+            crate::ros::params::undescribed(&p, SIM_PARAMS),
+            Vec::<String>::new()
+        );
+        assert!(p.validate().is_ok());
+        let bad = SimParams {
+            encoding: "mono8".into(),
+            ..SimParams::default()
+        };
+        assert!(bad.validate().is_err());
     }
 }
