@@ -319,7 +319,9 @@ fn ros1_rosparam_reads_the_values_in_effect() {
         std::thread::sleep(Duration::from_millis(300));
     }
     assert_eq!(get("/safety_node/stop_distance"), "0.45");
-    assert_eq!(get("/safety_node/watchdog_timeout"), "0.075");
+    // 3 scan periods, exactly as the node computes them (0.07500000000000001).
+    let watchdog = radae_nav::safety::SafetyConfig::default().watchdog_timeout;
+    assert_eq!(get("/safety_node/watchdog_timeout"), format!("{watchdog}"));
     assert_eq!(get("/safety_node/laser_pose/x"), "0.2");
     assert_eq!(get("/safety_node/min_consecutive_beams"), "3");
     assert_eq!(get("/safety_node/diagnostics_period"), "1.0");

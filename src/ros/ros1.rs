@@ -98,7 +98,7 @@ impl Middleware for Ros1Node {
             name: name.to_string(),
             msg: "not a valid ROS 1 parameter name".into(),
         })?;
-        if let Err(e) = p.set(value) {
+        if let Err(e) = p.set(&XmlRpc(value)) {
             log(
                 LogLevel::Warn,
                 &format!("cannot write parameter {key} = {value}: {e}"),
@@ -158,6 +158,37 @@ impl Middleware for Ros1Node {
 
     fn shutdown(&self) {
         rosrust::shutdown()
+    }
+}
+
+/// A JSON value as XML-RPC holds it: integers as XML-RPC's 32-bit `int` where they fit
+/// (rosrust writes a u64 as a string, which `rosparam get` shows quoted).
+struct XmlRpc<'a>(&'a Value);
+
+impl serde::Serialize for XmlRpc<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::{SerializeMap, SerializeSeq};
+        match self.0 {
+            Value::Number(n) => match n.as_i64().and_then(|i| i32::try_from(i).ok()) {
+                Some(i) => s.serialize_i32(i),
+                None => n.serialize(s),
+            },
+            Value::Array(a) => {
+                let mut seq = s.serialize_seq(Some(a.len()))?;
+                for v in a {
+                    seq.serialize_element(&XmlRpc(v))?;
+                }
+                seq.end()
+            }
+            Value::Object(m) => {
+                let mut map = s.serialize_map(Some(m.len()))?;
+                for (k, v) in m {
+                    map.serialize_entry(k, &XmlRpc(v))?;
+                }
+                map.end()
+            }
+            other => other.serialize(s),
+        }
     }
 }
 
