@@ -98,7 +98,10 @@ fn list_when_up(venv: &Path, dir: &Path, node: &str, probe: &str) -> Vec<String>
         if names.iter().any(|n| n == probe) {
             return names;
         }
-        assert!(Instant::now() < end, "{node} never listed {probe}: {names:?}");
+        assert!(
+            Instant::now() < end,
+            "{node} never listed {probe}: {names:?}"
+        );
         std::thread::sleep(Duration::from_secs(1));
     }
 }
@@ -156,7 +159,14 @@ fn inside_namespace() {
         ("radae_node", s(&["-p", "seed:=7"])),
         (
             "sim_node",
-            s(&["-p", "image_width:=64", "-p", "image_height:=48", "-p", "sim_speed:=2"]),
+            s(&[
+                "-p",
+                "image_width:=64",
+                "-p",
+                "image_height:=48",
+                "-p",
+                "sim_speed:=2",
+            ]),
         ),
     ];
     let peers = start_all(dir, &first);
@@ -164,7 +174,10 @@ fn inside_namespace() {
     // list: every field of each node's settings, use_sim_time, and not the unknown one.
     let safety = list_when_up(&venv, dir, "/safety_node", "stop_distance");
     lists_all("safety_node", &safety, SAFETY_PARAMS);
-    assert!(!safety.iter().any(|n| n == "nonexistent_param"), "{safety:?}");
+    assert!(
+        !safety.iter().any(|n| n == "nonexistent_param"),
+        "{safety:?}"
+    );
     let radae = list_when_up(&venv, dir, "/radae_node", "selection.mu1");
     lists_all("radae_node", &radae, RADAE_PARAMS);
     let sim = list_when_up(&venv, dir, "/sim_node", "sim_speed");
@@ -189,8 +202,14 @@ fn inside_namespace() {
         get(&venv, dir, "/radae_node", "selection.mu2"),
         "Double value is: 0.95"
     );
-    assert_eq!(get(&venv, dir, "/radae_node", "layers"), "Integer value is: 1");
-    assert_eq!(get(&venv, dir, "/radae_node", "seed"), "Integer value is: 7");
+    assert_eq!(
+        get(&venv, dir, "/radae_node", "layers"),
+        "Integer value is: 1"
+    );
+    assert_eq!(
+        get(&venv, dir, "/radae_node", "seed"),
+        "Integer value is: 7"
+    );
     assert_eq!(
         get(&venv, dir, "/radae_node", "method"),
         format!(
@@ -212,18 +231,39 @@ fn inside_namespace() {
     let d = text(&ros2(
         &venv,
         dir,
-        &["param", "describe", "/radae_node", "selection.mu1", "--no-daemon"],
+        &[
+            "param",
+            "describe",
+            "/radae_node",
+            "selection.mu1",
+            "--no-daemon",
+        ],
     ));
     assert!(d.contains("Type: double"), "{d}");
     assert!(d.contains("Description: Eq. 5's mu1"), "{d}");
-    assert!(d.contains("Min value: 0.0") && d.contains("Max value: 1.0"), "{d}");
-    assert!(!d.contains("Read only: true"), "a live parameter is read-only: {d}");
+    assert!(
+        d.contains("Min value: 0.0") && d.contains("Max value: 1.0"),
+        "{d}"
+    );
+    assert!(
+        !d.contains("Read only: true"),
+        "a live parameter is read-only: {d}"
+    );
     let d = text(&ros2(
         &venv,
         dir,
-        &["param", "describe", "/safety_node", "min_consecutive_beams", "--no-daemon"],
+        &[
+            "param",
+            "describe",
+            "/safety_node",
+            "min_consecutive_beams",
+            "--no-daemon",
+        ],
     ));
-    assert!(d.contains("Type: integer") && d.contains("Read only: true"), "{d}");
+    assert!(
+        d.contains("Type: integer") && d.contains("Read only: true"),
+        "{d}"
+    );
     assert!(d.contains("Min value: 1"), "{d}");
     assert!(d.contains("Description: In-path beams"), "{d}");
 
@@ -231,10 +271,20 @@ fn inside_namespace() {
     let o = ros2(
         &venv,
         dir,
-        &["param", "set", "/safety_node", "stop_distance", "0.5", "--no-daemon"],
+        &[
+            "param",
+            "set",
+            "/safety_node",
+            "stop_distance",
+            "0.5",
+            "--no-daemon",
+        ],
     );
     let t = text(&o);
-    assert!(t.contains("Setting parameter failed") && t.contains("read-only"), "{t}");
+    assert!(
+        t.contains("Setting parameter failed") && t.contains("read-only"),
+        "{t}"
+    );
     assert_eq!(
         get(&venv, dir, "/safety_node", "stop_distance"),
         "Double value is: 0.45"
@@ -242,9 +292,20 @@ fn inside_namespace() {
     let o = ros2(
         &venv,
         dir,
-        &["param", "set", "/radae_node", "selection.mu1", "0.3", "--no-daemon"],
+        &[
+            "param",
+            "set",
+            "/radae_node",
+            "selection.mu1",
+            "0.3",
+            "--no-daemon",
+        ],
     );
-    assert!(text(&o).contains("Set parameter successful"), "{}", text(&o));
+    assert!(
+        text(&o).contains("Set parameter successful"),
+        "{}",
+        text(&o)
+    );
     assert_eq!(
         get(&venv, dir, "/radae_node", "selection.mu1"),
         "Double value is: 0.3"
@@ -252,9 +313,20 @@ fn inside_namespace() {
     let o = ros2(
         &venv,
         dir,
-        &["param", "set", "/radae_node", "selection.mu1", "1.5", "--no-daemon"],
+        &[
+            "param",
+            "set",
+            "/radae_node",
+            "selection.mu1",
+            "1.5",
+            "--no-daemon",
+        ],
     );
-    assert!(text(&o).contains("Setting parameter failed"), "{}", text(&o));
+    assert!(
+        text(&o).contains("Setting parameter failed"),
+        "{}",
+        text(&o)
+    );
 
     // The unknown override is named in safety_node's log.
     let l = log(dir, "safety_node");
@@ -286,7 +358,10 @@ fn inside_namespace() {
     list_when_up(&venv, dir, "/sim_node", "sim_speed");
     for (n, first) in names.iter().zip(&dumps) {
         let second = dump(&venv, dir, &format!("/{n}"), &format!("{n}.again.yaml"));
-        assert_eq!(&second, first, "{n}: the dump changed through --params-file");
+        assert_eq!(
+            &second, first,
+            "{n}: the dump changed through --params-file"
+        );
         assert!(
             !log(dir, n).contains("unknown parameter"),
             "{n} found an unknown parameter in its own dump:\n{}",
@@ -332,7 +407,10 @@ fn ros1_rosparam_reads_the_values_in_effect() {
         if l.contains("unknown parameter(s) ignored: nonexistent_param") {
             break;
         }
-        assert!(Instant::now() < end, "no warning for the unknown parameter:\n{l}");
+        assert!(
+            Instant::now() < end,
+            "no warning for the unknown parameter:\n{l}"
+        );
         std::thread::sleep(Duration::from_millis(300));
     }
     let status = interrupt(node, Duration::from_secs(15)).expect("safety_node stops");

@@ -52,7 +52,9 @@ impl std::str::FromStr for ModelKind {
             "radae" | "ra-dae" => Ok(ModelKind::Radae),
             "sdae" => Ok(ModelKind::Sdae),
             "lr" => Ok(ModelKind::Lr),
-            other => Err(format!("unknown model {other:?} (expected radae, sdae or lr)")),
+            other => Err(format!(
+                "unknown model {other:?} (expected radae, sdae or lr)"
+            )),
         }
     }
 }

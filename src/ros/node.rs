@@ -143,16 +143,18 @@ impl Node {
         self.overlay("", &mut v, &mut given)?;
         serde_json::from_value(v).map_err(|e| {
             // Name the first override that does not fit on its own.
-            let culprit = given.iter().find_map(|(name, value): &(String, serde_json::Value)| {
-                let mut one = base.clone();
-                super::live::set_leaf(&mut one, name, value.clone());
-                serde_json::from_value::<T>(one)
-                    .err()
-                    .map(|e| RosError::Param {
-                        name: name.clone(),
-                        msg: format!("value {value} does not fit: {e}"),
-                    })
-            });
+            let culprit = given
+                .iter()
+                .find_map(|(name, value): &(String, serde_json::Value)| {
+                    let mut one = base.clone();
+                    super::live::set_leaf(&mut one, name, value.clone());
+                    serde_json::from_value::<T>(one)
+                        .err()
+                        .map(|e| RosError::Param {
+                            name: name.clone(),
+                            msg: format!("value {value} does not fit: {e}"),
+                        })
+                });
             culprit.unwrap_or(RosError::Param {
                 name: "(struct)".into(),
                 msg: e.to_string(),

@@ -168,7 +168,10 @@ mod tests {
                 ("selection.mu2".to_string(), json!(0.95)),
             ]
         );
-        let specs = [spec("seed", "s", COUNT), spec("selection.mu1", "m", PROBABILITY)];
+        let specs = [
+            spec("seed", "s", COUNT),
+            spec("selection.mu1", "m", PROBABILITY),
+        ];
         assert_eq!(undescribed(&o, &specs), vec!["selection.mu2".to_string()]);
     }
 }

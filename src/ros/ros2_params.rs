@@ -56,8 +56,7 @@ pub(crate) fn mapping_from_env() -> Result<ServiceMapping, RosError> {
 pub(crate) type Validate = Arc<dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync>;
 
 /// What `describe_parameters` answers for a parameter and its current value.
-pub(crate) type Describe =
-    Arc<dyn Fn(&str, &ParameterValue) -> ParameterDescriptor + Send + Sync>;
+pub(crate) type Describe = Arc<dyn Fn(&str, &ParameterValue) -> ParameterDescriptor + Send + Sync>;
 
 type Srv<Q, A> = Server<Q, A>;
 

@@ -97,13 +97,19 @@ impl crate::checked::Validate for SimConfig {
             }
         }
         if !(c.hfov_deg > 0.0 && c.hfov_deg < 180.0) {
-            return bad("camera.hfov_deg", format!("{} must be in (0, 180)", c.hfov_deg));
+            return bad(
+                "camera.hfov_deg",
+                format!("{} must be in (0, 180)", c.hfov_deg),
+            );
         }
         if !(0.0..=1.0).contains(&c.horizon) {
             return bad("camera.horizon", format!("{} must be in [0, 1]", c.horizon));
         }
-        if !(c.far > c.near) {
-            return bad("camera.far", format!("{} must exceed near ({})", c.far, c.near));
+        if c.far.is_nan() || c.far <= c.near {
+            return bad(
+                "camera.far",
+                format!("{} must exceed near ({})", c.far, c.near),
+            );
         }
         if l.beams < 2 {
             return bad("laser.beams", format!("{} must be >= 2", l.beams));
@@ -111,7 +117,10 @@ impl crate::checked::Validate for SimConfig {
         if !(l.angle_min.is_finite() && l.angle_max.is_finite() && l.angle_min < l.angle_max) {
             return bad(
                 "laser.angle_min",
-                format!("[{}, {}] must be finite with min < max", l.angle_min, l.angle_max),
+                format!(
+                    "[{}, {}] must be finite with min < max",
+                    l.angle_min, l.angle_max
+                ),
             );
         }
         if l.range_min >= l.range_max {

@@ -110,19 +110,67 @@ impl Validate for CameraParams {
 
 /// What `ros2 param describe /camera_node NAME` says.
 pub const CAMERA_PARAMS: &[ParamSpec] = &[
-    spec("rate", "Frames per second returned, Hz; > 0, <= 1000", Range::Float(0.0, 1000.0)),
-    spec("device_id", "Device index (/dev/videoN, IIDC camera number); >= 0", Range::Int(0, i32::MAX as i64)),
-    spec("device_path", "Device file (/dev/video1), absolute; overrides device_id", Range::Any),
-    spec("file", "Video file or image sequence (frames/%04d.png); overrides the device", Range::Any),
+    spec(
+        "rate",
+        "Frames per second returned, Hz; > 0, <= 1000",
+        Range::Float(0.0, 1000.0),
+    ),
+    spec(
+        "device_id",
+        "Device index (/dev/videoN, IIDC camera number); >= 0",
+        Range::Int(0, i32::MAX as i64),
+    ),
+    spec(
+        "device_path",
+        "Device file (/dev/video1), absolute; overrides device_id",
+        Range::Any,
+    ),
+    spec(
+        "file",
+        "Video file or image sequence (frames/%04d.png); overrides the device",
+        Range::Any,
+    ),
     spec("frame_id", "frame_id of the images; not empty", Range::Any),
-    spec("image_width", "Width to ask of the device, pixels; 0 keeps its default", Range::Int(0, u32::MAX as i64)),
-    spec("image_height", "Height to ask of the device, pixels; 0 keeps its default", Range::Int(0, u32::MAX as i64)),
-    spec("camera_info_url", "camera_info YAML (file:///path.yaml or a path); empty for none", Range::Any),
-    spec("camera_name", "Name in an empty calibration and in written camera_info files", Range::Any),
-    spec("rescale_camera_info", "Rescale a calibration made at another image size", Range::Any),
-    spec("backend", "Capture backend: auto, v4l2, dc1394, ffmpeg, gstreamer or images", Range::Any),
-    spec("error_limit", "Consecutive failed reads before the device is reopened; >= 1", Range::Int(1, u32::MAX as i64)),
-    spec("diagnostics_period", "Period of the /diagnostics status, s; > 0", NON_NEGATIVE),
+    spec(
+        "image_width",
+        "Width to ask of the device, pixels; 0 keeps its default",
+        Range::Int(0, u32::MAX as i64),
+    ),
+    spec(
+        "image_height",
+        "Height to ask of the device, pixels; 0 keeps its default",
+        Range::Int(0, u32::MAX as i64),
+    ),
+    spec(
+        "camera_info_url",
+        "camera_info YAML (file:///path.yaml or a path); empty for none",
+        Range::Any,
+    ),
+    spec(
+        "camera_name",
+        "Name in an empty calibration and in written camera_info files",
+        Range::Any,
+    ),
+    spec(
+        "rescale_camera_info",
+        "Rescale a calibration made at another image size",
+        Range::Any,
+    ),
+    spec(
+        "backend",
+        "Capture backend: auto, v4l2, dc1394, ffmpeg, gstreamer or images",
+        Range::Any,
+    ),
+    spec(
+        "error_limit",
+        "Consecutive failed reads before the device is reopened; >= 1",
+        Range::Int(1, u32::MAX as i64),
+    ),
+    spec(
+        "diagnostics_period",
+        "Period of the /diagnostics status, s; > 0",
+        NON_NEGATIVE,
+    ),
 ];
 
 /// The driver over OpenCV.

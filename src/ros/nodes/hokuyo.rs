@@ -116,20 +116,72 @@ impl Validate for HokuyoParams {
 
 /// What `ros2 param describe /hokuyo_node NAME` says.
 pub const HOKUYO_PARAMS: &[ParamSpec] = &[
-    spec("serial_port", "Serial device, used when ip_address is empty", Range::Any),
-    spec("serial_baud", "Serial bit rate (RS-232 models); > 0", Range::Int(0, u32::MAX as i64)),
-    spec("ip_address", "Ethernet models: the sensor's address; empty for serial", Range::Any),
-    spec("ip_port", "Ethernet port; > 0 with ip_address", Range::Int(0, u16::MAX as i64)),
+    spec(
+        "serial_port",
+        "Serial device, used when ip_address is empty",
+        Range::Any,
+    ),
+    spec(
+        "serial_baud",
+        "Serial bit rate (RS-232 models); > 0",
+        Range::Int(0, u32::MAX as i64),
+    ),
+    spec(
+        "ip_address",
+        "Ethernet models: the sensor's address; empty for serial",
+        Range::Any,
+    ),
+    spec(
+        "ip_port",
+        "Ethernet port; > 0 with ip_address",
+        Range::Int(0, u16::MAX as i64),
+    ),
     spec("laser_frame_id", "TF frame of the scans", Range::Any),
-    spec("angle_min", "First angle to measure, rad; <= angle_max (clamped to the device's)", Range::Any),
-    spec("angle_max", "Last angle to measure, rad (clamped to the device's)", Range::Any),
-    spec("publish_intensity", "Ask for intensities (ME), MD on models without", Range::Any),
-    spec("skip", "Scans the device skips between two sent ones; 0 to 9", Range::Int(0, 9)),
-    spec("cluster", "Adjacent steps grouped into one range; 1 to 99", Range::Int(1, 99)),
-    spec("calibrate_time", "Calibrate device time against host time (TM) at each connection", Range::Any),
-    spec("error_limit", "Consecutive errors tolerated before reconnecting; >= 1", Range::Int(1, u32::MAX as i64)),
-    spec("scan_timeout", "No valid scan for this long: reconnect, s; >= 0.1", Range::Float(0.1, f64::MAX)),
-    spec("diagnostics_period", "Period of the /diagnostics status, s; > 0", NON_NEGATIVE),
+    spec(
+        "angle_min",
+        "First angle to measure, rad; <= angle_max (clamped to the device's)",
+        Range::Any,
+    ),
+    spec(
+        "angle_max",
+        "Last angle to measure, rad (clamped to the device's)",
+        Range::Any,
+    ),
+    spec(
+        "publish_intensity",
+        "Ask for intensities (ME), MD on models without",
+        Range::Any,
+    ),
+    spec(
+        "skip",
+        "Scans the device skips between two sent ones; 0 to 9",
+        Range::Int(0, 9),
+    ),
+    spec(
+        "cluster",
+        "Adjacent steps grouped into one range; 1 to 99",
+        Range::Int(1, 99),
+    ),
+    spec(
+        "calibrate_time",
+        "Calibrate device time against host time (TM) at each connection",
+        Range::Any,
+    ),
+    spec(
+        "error_limit",
+        "Consecutive errors tolerated before reconnecting; >= 1",
+        Range::Int(1, u32::MAX as i64),
+    ),
+    spec(
+        "scan_timeout",
+        "No valid scan for this long: reconnect, s; >= 0.1",
+        Range::Float(0.1, f64::MAX),
+    ),
+    spec(
+        "diagnostics_period",
+        "Period of the /diagnostics status, s; > 0",
+        NON_NEGATIVE,
+    ),
 ];
 
 /// The laser as a node: [`NodeTask`] for hokuyo_node.

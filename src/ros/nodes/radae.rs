@@ -9,8 +9,8 @@ use crate::learn::{checkpoint, Adaptation, Learner, TrainReport};
 use crate::method::{Method, Tuning};
 use crate::nav::episode::{EpisodeLoop, Next};
 use crate::nav::metrics::{windows, WINDOW};
-use crate::nav::select::SelectionConfig;
 use crate::nav::navigator::ValidNavConfig;
+use crate::nav::select::SelectionConfig;
 use crate::nav::{Choice, EpisodeRecord, NavConfig, Navigator};
 use crate::preprocess::{preprocess, Observation};
 use crate::ros::backend::Qos;
@@ -199,7 +199,11 @@ pub const RADAE_PARAMS: &[ParamSpec] = &[
         "Eq. 5's mu2: candidates all above this are drawn at random; >= mu1 (live)",
         PROBABILITY,
     ),
-    spec("batch_size", "Images per decision's batch; >= 1", AT_LEAST_ONE),
+    spec(
+        "batch_size",
+        "Images per decision's batch; >= 1",
+        AT_LEAST_ONE,
+    ),
     spec(
         "trap_bumps",
         "Bumps in a row from one pose before a recovery turn (0: never)",

@@ -14,7 +14,9 @@ use crate::ros::msg::radae_nav::{BumpEvent, MoveCommand, MoveLabels, MoveStatus}
 use crate::ros::msg::{geometry_msgs, nav_msgs, sensor_msgs};
 use crate::ros::nav as navmsg;
 use crate::ros::node::Node;
-use crate::ros::params::{period, spec, ParamSpec, Range, SettingsError, AT_LEAST_ONE, NON_NEGATIVE};
+use crate::ros::params::{
+    period, spec, ParamSpec, Range, SettingsError, AT_LEAST_ONE, NON_NEGATIVE,
+};
 use crate::ros::runner::{Context, NodeFailure, NodeTask};
 use crate::safety::{SafetyConfig, SafetyEvent, SafetyLayer, SafetyState, ValidSafetyConfig};
 use crate::Action;

@@ -2,6 +2,7 @@
 //! robot, its camera and its Hokuyo. Topics and parameters are listed in the binary's
 //! documentation (`src/bin/sim_node.rs`).
 
+use crate::checked::Validate;
 use crate::geometry::{Pose2D, Twist};
 use crate::ros::backend::Qos;
 use crate::ros::convert;
@@ -11,9 +12,8 @@ use crate::ros::msg::builtin_interfaces::Time;
 use crate::ros::msg::{geometry_msgs, nav_msgs, rosgraph_msgs, sensor_msgs, tf2_msgs};
 use crate::ros::nav as navmsg;
 use crate::ros::node::Node;
-use crate::ros::runner::{Context, NodeFailure, NodeTask};
-use crate::checked::Validate;
 use crate::ros::params::{spec, ParamSpec, Range, SettingsError, COUNT, NON_NEGATIVE};
+use crate::ros::runner::{Context, NodeFailure, NodeTask};
 use crate::sim::Simulator;
 use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
@@ -105,18 +105,58 @@ impl Validate for SimParams {
 
 /// What `ros2 param describe /sim_node NAME` says.
 pub const SIM_PARAMS: &[ParamSpec] = &[
-    spec("world", "The world: a built-in name (indoor, corridor...) or a map file", Range::Any),
-    spec("start", "Index of the start pose in the world's list", COUNT),
+    spec(
+        "world",
+        "The world: a built-in name (indoor, corridor...) or a map file",
+        Range::Any,
+    ),
+    spec(
+        "start",
+        "Index of the start pose in the world's list",
+        COUNT,
+    ),
     spec("seed", "Seed of the simulator's noise", COUNT),
-    spec("rate", "Simulation steps (and scans) per second, Hz; > 0", NON_NEGATIVE),
-    spec("camera_rate", "Camera frames per second, Hz; > 0", NON_NEGATIVE),
-    spec("image_width", "Camera image width, pixels", Range::Int(0, u32::MAX as i64)),
-    spec("image_height", "Camera image height, pixels", Range::Int(0, u32::MAX as i64)),
+    spec(
+        "rate",
+        "Simulation steps (and scans) per second, Hz; > 0",
+        NON_NEGATIVE,
+    ),
+    spec(
+        "camera_rate",
+        "Camera frames per second, Hz; > 0",
+        NON_NEGATIVE,
+    ),
+    spec(
+        "image_width",
+        "Camera image width, pixels",
+        Range::Int(0, u32::MAX as i64),
+    ),
+    spec(
+        "image_height",
+        "Camera image height, pixels",
+        Range::Int(0, u32::MAX as i64),
+    ),
     spec("encoding", "Image encoding: rgb8 or bgr8", Range::Any),
-    spec("sim_speed", "Simulated seconds per wall second; > 0", NON_NEGATIVE),
-    spec("publish_clock", "Publish simulated time on /clock", Range::Any),
-    spec("lockstep", "Wait for the command answering each scan before the next step", Range::Any),
-    spec("lockstep_timeout", "How long a lockstep step waits for its command, s; >= 0", NON_NEGATIVE),
+    spec(
+        "sim_speed",
+        "Simulated seconds per wall second; > 0",
+        NON_NEGATIVE,
+    ),
+    spec(
+        "publish_clock",
+        "Publish simulated time on /clock",
+        Range::Any,
+    ),
+    spec(
+        "lockstep",
+        "Wait for the command answering each scan before the next step",
+        Range::Any,
+    ),
+    spec(
+        "lockstep_timeout",
+        "How long a lockstep step waits for its command, s; >= 0",
+        NON_NEGATIVE,
+    ),
 ];
 
 /// The node's topics.
@@ -280,7 +320,8 @@ impl SimNode {
                 msg.encoding = "bgr8".into();
             }
             io.image.publish(msg)?;
-            let info = convert::camera_info(now, "camera", s.image_width, s.image_height, self.hfov);
+            let info =
+                convert::camera_info(now, "camera", s.image_width, s.image_height, self.hfov);
             io.info.publish(info)?;
         }
         if self.step % (s.rate as u64).max(1) == 0 {
