@@ -9,7 +9,7 @@
 //! Parameters (private `~name` on ROS 1, `-p name:=value` on ROS 2), named and defaulted as
 //! cv_camera's: `rate` (30 Hz), `device_id` (0), `device_path` (empty), `file` (empty; a video
 //! or a `%04d` image pattern, played once), `frame_id` (camera), `image_width` and
-//! `image_height` (unset: the device's default), `camera_info_url` (empty: an uncalibrated
+//! `image_height` (0 or unset: the device's default), `camera_info_url` (empty: an uncalibrated
 //! camera_info of the captured size), `rescale_camera_info` (false). Ours: `camera_name`
 //! (camera), `backend` (auto, v4l2, dc1394, ffmpeg, gstreamer, images), `error_limit` (10),
 //! `diagnostics_period` (1.0 s).
