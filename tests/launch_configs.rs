@@ -201,3 +201,45 @@ fn ros2_launch_xml_launches_what_the_ros1_launch_files_do() {
         }
     }
 }
+
+/// Every key of the parameter files is a parameter the node declares (its settings table),
+/// so none of them draws the node's unknown-parameter warning.
+#[test]
+fn every_yaml_key_is_a_declared_parameter() {
+    use radae_nav::ros::nodes::{radae::RADAE_PARAMS, safety::SAFETY_PARAMS, sim::SIM_PARAMS};
+    fn leaves(prefix: &str, v: &Value, out: &mut Vec<String>) {
+        match v {
+            Value::Mapping(m) => {
+                for (k, v) in m {
+                    let k = k.as_str().unwrap();
+                    let name = if prefix.is_empty() {
+                        k.to_string()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    leaves(&name, v, out);
+                }
+            }
+            _ => out.push(prefix.to_string()),
+        }
+    }
+    for (node, specs) in [
+        ("sim_node", SIM_PARAMS),
+        ("safety_node", SAFETY_PARAMS),
+        ("radae_node", RADAE_PARAMS),
+    ] {
+        let mut keys = Vec::new();
+        leaves(
+            "",
+            &load(dir().join(format!("ros1/{node}.yaml"))),
+            &mut keys,
+        );
+        assert!(!keys.is_empty(), "{node}");
+        for k in keys {
+            assert!(
+                specs.iter().any(|s| s.name == k),
+                "{node}: `{k}` in its YAML is not a parameter it declares"
+            );
+        }
+    }
+}
