@@ -17,8 +17,8 @@ use serde::{Deserialize, Serialize};
 pub const RECOVERY_TURN: f64 = std::f64::consts::PI;
 
 /// What labels a decision's images (README, "Dense self-supervision").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
 pub enum Supervision {
     /// The paper's Algorithm 1: only the move taken, by whether it bumped.
     #[default]
