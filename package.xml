@@ -1,8 +1,9 @@
 <?xml version="1.0"?>
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
-<!-- One manifest for ROS 1 (catkin) and ROS 2 (ament_cargo via colcon-cargo-ros2); colcon and
-     rosdep evaluate the conditions against $ROS_VERSION. The Rust build generates the message
-     types itself from msg/ (see build.rs), so no message_generation dependency is needed. -->
+<!-- One manifest for ROS 1 (catkin) and ROS 2 (ament_cmake); colcon and rosdep evaluate the
+     conditions against $ROS_VERSION. CMakeLists.txt builds the nodes with cargo (they generate
+     their own message code from msg/, see build.rs) and the bindings other nodes and tools use
+     from the same msg/: genmsg's (message_generation) on ROS 1, rosidl's on ROS 2. -->
 <package format="3">
   <name>radae_nav</name>
   <version>0.1.0</version>
@@ -12,7 +13,15 @@
   <license>BSD-3-Clause</license>
 
   <buildtool_depend condition="$ROS_VERSION == 1">catkin</buildtool_depend>
+  <buildtool_depend condition="$ROS_VERSION == 2">ament_cmake</buildtool_depend>
+  <buildtool_depend condition="$ROS_VERSION == 2">rosidl_default_generators</buildtool_depend>
   <buildtool_depend>cargo</buildtool_depend>
+
+  <!-- Bindings of msg/ for other nodes and tools. -->
+  <build_depend condition="$ROS_VERSION == 1">message_generation</build_depend>
+  <exec_depend condition="$ROS_VERSION == 1">message_runtime</exec_depend>
+  <exec_depend condition="$ROS_VERSION == 2">rosidl_default_runtime</exec_depend>
+  <member_of_group condition="$ROS_VERSION == 2">rosidl_interface_packages</member_of_group>
 
   <!-- Standard messages the package's messages and nodes use. -->
   <depend>std_msgs</depend>
@@ -38,6 +47,6 @@
 
   <export>
     <build_type condition="$ROS_VERSION == 1">catkin</build_type>
-    <build_type condition="$ROS_VERSION == 2">ament_cargo</build_type>
+    <build_type condition="$ROS_VERSION == 2">ament_cmake</build_type>
   </export>
 </package>

@@ -56,13 +56,12 @@ if ! "$PY" -c "import mcap, mcap_ros2" 2>/dev/null; then
   "$PY" -m pip install -q mcap mcap-ros2-support \
     || "$PY" -m pip install -q --break-system-packages mcap mcap-ros2-support
 fi
-# colcon (tests/colcon_build.sh): colcon with the ROS 2 ament_cargo plugin from PyPI, the ament
-# index from Debian; the ROS 1 path uses Debian's catkin (above).
-dpkg-query -W -f='${Status}' python3-ament-index 2>/dev/null | grep -q "install ok installed" \
-  || $SUDO apt-get install -y -qq --no-install-recommends -o DPkg::Lock::Timeout=600 python3-ament-index
-if ! "$PY" -c 'import importlib.metadata as m; assert m.version("colcon-cargo-ros2") == "0.5.3"; import colcon_core' 2>/dev/null; then
-  "$PY" -m pip install -q colcon-common-extensions "colcon-cargo-ros2==0.5.3" \
-    || "$PY" -m pip install -q --break-system-packages colcon-common-extensions "colcon-cargo-ros2==0.5.3"
+# colcon (tests/colcon_build.sh): colcon with its ROS plugins (colcon-ros: ament_cmake and
+# catkin packages) from PyPI. The ROS 2 build uses ament_cmake and rosidl from the ROS 2 venv
+# (below), the ROS 1 build Debian's catkin and message_generation (above).
+if ! "$PY" -c 'import colcon_core, colcon_ros, colcon_cmake' 2>/dev/null; then
+  "$PY" -m pip install -q colcon-common-extensions \
+    || "$PY" -m pip install -q --break-system-packages colcon-common-extensions
 fi
 # Node.js >= 20 and npm (tests/bag_foxglove.rs installs Foxglove's npm libraries itself, pinned
 # in tests/js/package-lock.json, into a temporary folder; @foxglove/rosmsg2-serialization 3.1

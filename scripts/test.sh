@@ -16,6 +16,17 @@ df -h . | tail -1 | awk '{print "test.sh: disk free before the build: " $4}'
 
 cargo fmt --check
 cargo clippy --all-targets -- -D warnings
+# Slow (a cargo build of the package inside two colcon workspaces, ament_cmake + rosidl and
+# catkin + message_generation): run once, reusing target/, with the camera feature the camera
+# tests below build anyway. Its install trees are kept for the tests that use our message
+# bindings as other ROS nodes and tools do (tests/ros_tools_msgs.rs) and for
+# tests/ros2_launch.rs: ROS 2's own `ros2 launch` runs our launch files over the ROS 2 tree.
+ROS2_INSTALL="$(mktemp -d /tmp/radae-ros2-install.XXXXXX)"
+ROS1_INSTALL="$(mktemp -d /tmp/radae-ros1-install.XXXXXX)"
+trap 'rm -rf "$ROS2_INSTALL" "$ROS1_INSTALL"' EXIT
+RADAE_CARGO_FEATURES=camera RADAE_COLCON_ROS2_INSTALL="$ROS2_INSTALL" \
+  RADAE_COLCON_ROS1_INSTALL="$ROS1_INSTALL" bash tests/colcon_build.sh
+export RADAE_ROS2_INSTALL="$ROS2_INSTALL" RADAE_ROS1_INSTALL="$ROS1_INSTALL"
 cargo test --all-targets
 cargo test --doc
 # Camera capture over OpenCV (feature camera; libopencv-dev from install-test-deps.sh).
@@ -24,13 +35,6 @@ cargo test --features camera --test camera_opencv
 # camera_node itself on ROS 1 (roscore + rospy) and ROS 2 (cyclonedds, in a network namespace);
 # robot.launch under Debian's roslaunch (Hokuyo emulator on a pty, camera_node on a video).
 cargo test --features camera --test camera_node_ros1 --test camera_node_ros2 --test robot_launch_ros1
-# Slow (a cargo build of the package inside two colcon workspaces): run once, reusing target/,
-# with the camera feature the tests above built. Its ROS 2 install tree is kept for
-# tests/ros2_launch.rs: ROS 2's own `ros2 launch` (../shared/vendor/ros2-launch) runs our
-# launch files over it.
-ROS2_INSTALL="$(mktemp -d /tmp/radae-ros2-install.XXXXXX)"
-trap 'rm -rf "$ROS2_INSTALL"' EXIT
-RADAE_CARGO_FEATURES=camera RADAE_COLCON_ROS2_INSTALL="$ROS2_INSTALL" bash tests/colcon_build.sh
-RADAE_ROS2_INSTALL="$ROS2_INSTALL" cargo test --features camera --test ros2_launch
+cargo test --features camera --test ros2_launch
 df -h . | tail -1 | awk '{print "test.sh: disk free after the tests: " $4}'
 du -sh target 2>/dev/null | awk '{print "test.sh: target/ uses " $1}'
