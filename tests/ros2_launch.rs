@@ -1,12 +1,12 @@
-//! Our ROS 2 launch files run by ROS 2's own launch front end: `ros2 launch` from launch 3.4.3,
-//! launch_xml, launch_ros 0.26.6, ros2launch, ros2cli 0.32.2 and ament_index_python 1.8.1
-//! (the unmodified pure-Python sources in ../shared/vendor/ros2-launch, or $RADAE_ROS2_LAUNCH,
-//! installed into a venv by its install.sh; cached in the cargo target directory by the
-//! folder's contents), over the install tree `colcon build` makes (ROS_VERSION=2,
-//! colcon-cargo-ros2, feature camera: tests/colcon_build.sh, whose copy $RADAE_ROS2_INSTALL
-//! names; without it the test runs that script for its ROS 2 part). Each launch runs in a
-//! network namespace made for it, with PyPI cyclonedds peers (tests/ros_support/
-//! launch_peer_ros2.py watching the topics, param_peer.py asking the parameter services).
+//! Our ROS 2 launch files run by ROS 2's own launch front end over the real rclpy: `ros2
+//! launch` (launch 3.4.3, launch_xml, launch_ros 0.26.6, ros2launch, ros2cli 0.32.2) from the
+//! genuine ROS 2 Jazzy venv (`ros_support::ros2_venv`: rclpy 7.1.6, rcl, rmw_fastrtps_cpp;
+//! tests/ros2_venv.sh), nothing standing in for rclpy, over the install tree `colcon build`
+//! makes (ROS_VERSION=2, ament_cmake, feature camera: tests/colcon_build.sh, whose copy
+//! $RADAE_ROS2_INSTALL names; without it the test runs that script for its ROS 2 part). Each
+//! launch runs in a network namespace made for it, with a PyPI cyclonedds peer
+//! (tests/ros_support/launch_peer_ros2.py) watching the topics, and the real `ros2 param get`
+//! reading the overrides back.
 //!
 //! - sim.launch.xml with `sim_speed:=4` (an integer where the YAML has 1.0), a checkpoint
 //!   path with spaces, `world:=office`, `seed:=7` and a 128x96 image: all three nodes up,
@@ -19,8 +19,8 @@
 //! - Both: SIGINT to `ros2 launch` ends every node within 5 s, radae_node writes its
 //!   checkpoint, no process of the launch is left, TMPDIR (private) is empty.
 //!
-//! Without the vendor folder the tests skip with a loud message, except with $CI set, where
-//! they fail. Run: `cargo test --features camera --test ros2_launch`.
+//! Without the ROS 2 venv the tests skip with a loud message, except with $CI set, where they
+//! fail. Run: `cargo test --features camera --test ros2_launch`.
 #![cfg(feature = "camera")]
 
 mod ros_support;
@@ -35,15 +35,13 @@ use std::time::{Duration, Instant, SystemTime};
 
 const SIM_TEST: &str = "ros2_launch_sim_launch_xml";
 const ROBOT_TEST: &str = "ros2_launch_robot_launch_xml";
-/// Handed to the test inside the namespace: the vendor folder, the venv, the install base.
-const ENV_VENDOR: &str = "RADAE_TEST_LAUNCH_VENDOR";
+/// Handed to the test inside the namespace: the venv, the install base.
 const ENV_VENV: &str = "RADAE_TEST_LAUNCH_VENV";
 const ENV_INSTALL: &str = "RADAE_TEST_LAUNCH_INSTALL";
 
-/// What `ros2 launch` needs: the vendored sources, the venv they are installed in, and the
-/// colcon install base (holding `radae_nav/`).
+/// What `ros2 launch` needs: the ROS 2 venv and the colcon install base (holding
+/// `radae_nav/`).
 struct Setup {
-    vendor: PathBuf,
     venv: PathBuf,
     install: PathBuf,
 }
@@ -57,83 +55,12 @@ fn target_dir() -> PathBuf {
     exe.ancestors().nth(3).unwrap().to_path_buf()
 }
 
-/// A CRC-32 of every file under `dir` (paths and contents), for the venv cache's key.
-fn tree_hash(dir: &Path) -> u32 {
-    fn walk(d: &Path, root: &Path, h: &mut crc32fast::Hasher) {
-        let mut entries: Vec<_> = std::fs::read_dir(d)
-            .unwrap()
-            .map(|e| e.unwrap().path())
-            .collect();
-        entries.sort();
-        for p in entries {
-            if p.is_dir() {
-                if p.file_name().is_some_and(|n| n == "__pycache__") {
-                    continue;
-                }
-                walk(&p, root, h);
-            } else {
-                h.update(p.strip_prefix(root).unwrap().to_string_lossy().as_bytes());
-                h.update(&std::fs::read(&p).unwrap());
-            }
-        }
-    }
-    let mut h = crc32fast::Hasher::new();
-    walk(dir, dir, &mut h);
-    h.finalize()
-}
-
-/// Installs the launch front end (once per vendor folder content) and finds or builds the
-/// install tree. `None`: no vendor folder, outside CI.
+/// Finds the venv and finds or builds the install tree. `None`: no venv, outside CI.
 fn setup() -> Option<&'static Setup> {
     static SETUP: OnceLock<Option<Setup>> = OnceLock::new();
     SETUP
         .get_or_init(|| {
-            let vendor = std::env::var("RADAE_ROS2_LAUNCH")
-                .map(PathBuf::from)
-                .unwrap_or_else(|_| manifest_dir().join("../shared/vendor/ros2-launch"));
-            if !vendor.join("install.sh").is_file() {
-                let msg = format!(
-                    "ROS 2's launch front end is not at {} (set RADAE_ROS2_LAUNCH to the \
-                     vendored ros2-launch folder)",
-                    vendor.display()
-                );
-                if std::env::var("CI").is_ok_and(|v| !v.is_empty()) {
-                    panic!("{msg}: required in CI");
-                }
-                // Straight to stderr, past the test harness's capture: a skip must show.
-                use std::io::Write;
-                let _ = writeln!(
-                    std::io::stderr(),
-                    "\n{0}\n*** SKIPPED tests/ros2_launch.rs: {msg} ***\n{0}\n",
-                    "*".repeat(78)
-                );
-                return None;
-            }
-            let vendor = vendor.canonicalize().unwrap();
-            let venv = target_dir()
-                .join("ros2-launch-venv")
-                .join(format!("{:08x}", tree_hash(&vendor)));
-            // A venv's scripts name its path, so it is made where it stays; the marker
-            // says the install finished.
-            let done = venv.join(".radae-installed");
-            if !done.exists() {
-                let t = Instant::now();
-                let _ = std::fs::remove_dir_all(&venv);
-                std::fs::create_dir_all(venv.parent().unwrap()).unwrap();
-                output_ok(
-                    Command::new("bash")
-                        .arg(vendor.join("install.sh"))
-                        .arg(&venv)
-                        .arg(pypi_python()),
-                    "ros2-launch install.sh",
-                );
-                std::fs::write(&done, "").unwrap();
-                eprintln!(
-                    "ros2 launch installed in {} ({:?})",
-                    venv.display(),
-                    t.elapsed()
-                );
-            }
+            let venv = ros2_venv()?;
             let install = match std::env::var("RADAE_ROS2_INSTALL") {
                 Ok(d) => PathBuf::from(d),
                 Err(_) => {
@@ -158,11 +85,7 @@ fn setup() -> Option<&'static Setup> {
                 "{}: not a colcon install base with radae_nav",
                 install.display()
             );
-            Some(Setup {
-                vendor,
-                venv,
-                install,
-            })
+            Some(Setup { venv, install })
         })
         .as_ref()
 }
@@ -170,7 +93,6 @@ fn setup() -> Option<&'static Setup> {
 fn setup_in_namespace() -> Setup {
     let get = |k| PathBuf::from(std::env::var(k).unwrap());
     Setup {
-        vendor: get(ENV_VENDOR),
         venv: get(ENV_VENV),
         install: get(ENV_INSTALL),
     }
@@ -187,7 +109,6 @@ fn run_in_namespace(tag: &str, test: &str) {
         test,
         Duration::from_secs(400),
         &[
-            (ENV_VENDOR, s.vendor.as_os_str()),
             (ENV_VENV, s.venv.as_os_str()),
             (ENV_INSTALL, s.install.as_os_str()),
         ],
@@ -211,23 +132,16 @@ impl Launch {
         std::fs::create_dir_all(&home).unwrap();
         let log = dir.join("launch.log");
         let out = File::create(&log).unwrap();
-        let mut cmd = Command::new(s.venv.join("bin/ros2"));
+        // The shell of a ROS 2 user who sourced the workspace: the venv's ROS 2 with the
+        // install tree as overlay (rclpy is the real one; ros2_command sets no PYTHONPATH
+        // but the overlay's).
+        let overlay = s.install.join("radae_nav");
+        let mut cmd = ros2_command(&s.venv, "ros2", &[overlay.as_path()], &dir.join("ros_log"));
         cmd.args(["launch", "radae_nav", file])
             .args(args)
-            .env("PYTHONPATH", s.vendor.join("rclpy-standin"))
-            .env(
-                "AMENT_PREFIX_PATH",
-                format!(
-                    "{}:{}",
-                    s.install.join("radae_nav").display(),
-                    s.venv.display()
-                ),
-            )
-            .env("ROS_LOG_DIR", dir.join("ros_log"))
             .env("TMPDIR", &tmp)
             .env("HOME", &home)
             .env("ROS_VERSION", "2")
-            .env("PYTHONUNBUFFERED", "1")
             .env("OPENCV_LOG_LEVEL", "ERROR")
             .stdin(Stdio::null())
             .stdout(out.try_clone().unwrap())
@@ -405,15 +319,28 @@ fn watcher(base: bool) -> JsonLines {
     p
 }
 
-/// The cyclonedds parameter client (param_peer.py) on `node`: one JSON value per op.
-fn param_client(node: &str, ops: Value) -> Vec<Value> {
-    ros_support::param_client(node, "enhanced", 30, &ops).unwrap_or_else(|e| panic!("{node}: {e}"))
-}
-
-/// Reads `names` of `node` through its GetParameters service.
-fn get_params(node: &str, names: &[&str]) -> Vec<Value> {
-    let got = param_client(node, json!([{"op": "get", "names": names}]));
-    got[0]["values"].as_array().unwrap().clone()
+/// `ros2 param get NODE NAME` from the venv (the real CLI over rclpy, Fast DDS's
+/// request/reply mapping), in a user's sourced shell: the answer it printed, e.g. `Double
+/// value is: 4.0`.
+fn param_get(s: &Setup, dir: &Path, node: &str, name: &str) -> String {
+    let overlay = s.install.join("radae_nav");
+    let mut cmd = ros2_command(&s.venv, "ros2", &[overlay.as_path()], &dir.join("cli_log"));
+    cmd.args(["param", "get", "--no-daemon", node, name])
+        .env("HOME", dir.join("home"))
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let out = Peer::spawn("ros2 param get", &mut cmd)
+        .wait_output(Duration::from_secs(60))
+        .unwrap_or_else(|| panic!("ros2 param get {node} {name} did not end"));
+    let text = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    assert!(
+        out.status.success(),
+        "ros2 param get {node} {name}: {text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    eprintln!("ros2 param get {node} {name}: {text}");
+    text
 }
 
 /// Messages with `event` received at or after wall time `since` (seconds).
@@ -493,28 +420,28 @@ fn sim_inside() {
         "frames",
     );
 
-    // Each override, read back from the running node.
-    let sim = get_params(
-        "/sim_node",
-        &["sim_speed", "image_width", "image_height", "seed", "world"],
+    // Each override, read back from the running node by `ros2 param get`.
+    let get = |node: &str, name: &str| param_get(&s, dir.path(), node, name);
+    let speed = get("/sim_node", "sim_speed");
+    assert!(
+        ["Double value is: 4.0", "Integer value is: 4"].contains(&speed.as_str()),
+        "sim_speed: {speed}"
     );
-    eprintln!("sim_node: {sim:?}");
-    assert_eq!(sim[0]["value"].as_f64(), Some(4.0), "sim_speed: {}", sim[0]);
-    assert_eq!(sim[1], json!({"type": "integer", "value": 128}));
-    assert_eq!(sim[2], json!({"type": "integer", "value": 96}));
-    assert_eq!(sim[3], json!({"type": "integer", "value": 7}));
-    assert_eq!(sim[4], json!({"type": "string", "value": "office"}));
-    let radae = get_params("/radae_node", &["checkpoint", "seed", "use_sim_time"]);
-    eprintln!("radae_node: {radae:?}");
+    assert_eq!(get("/sim_node", "image_width"), "Integer value is: 128");
+    assert_eq!(get("/sim_node", "image_height"), "Integer value is: 96");
+    assert_eq!(get("/sim_node", "seed"), "Integer value is: 7");
+    assert_eq!(get("/sim_node", "world"), "String value is: office");
     assert_eq!(
-        radae[0],
-        json!({"type": "string", "value": ckpt.to_str().unwrap()}),
+        get("/radae_node", "checkpoint"),
+        format!("String value is: {}", ckpt.display()),
         "a path with spaces"
     );
-    assert_eq!(radae[1], json!({"type": "integer", "value": 7}));
-    assert_eq!(radae[2], json!({"type": "bool", "value": true}));
-    let safety = get_params("/safety_node", &["use_sim_time"]);
-    assert_eq!(safety[0], json!({"type": "bool", "value": true}));
+    assert_eq!(get("/radae_node", "seed"), "Integer value is: 7");
+    assert_eq!(get("/radae_node", "use_sim_time"), "Boolean value is: True");
+    assert_eq!(
+        get("/safety_node", "use_sim_time"),
+        "Boolean value is: True"
+    );
 
     // The loop: decisions and 128x96 frames, and sim time at about 4x wall time.
     peer.pump(Duration::from_millis(2000));
