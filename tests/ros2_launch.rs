@@ -321,26 +321,35 @@ fn watcher(base: bool) -> JsonLines {
 
 /// `ros2 param get NODE NAME` from the venv (the real CLI over rclpy, Fast DDS's
 /// request/reply mapping), in a user's sourced shell: the answer it printed, e.g. `Double
-/// value is: 4.0`.
+/// value is: 4.0`. Each call is a new DDS participant, and ros2param waits a fixed 5 s for
+/// the node's parameter services: on a loaded machine discovery can take longer, which it
+/// reports as "Wait for service timed out"; that one answer is retried (twice at most).
 fn param_get(s: &Setup, dir: &Path, node: &str, name: &str) -> String {
     let overlay = s.install.join("radae_nav");
-    let mut cmd = ros2_command(&s.venv, "ros2", &[overlay.as_path()], &dir.join("cli_log"));
-    cmd.args(["param", "get", "--no-daemon", node, name])
-        .env("HOME", dir.join("home"))
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    let out = Peer::spawn("ros2 param get", &mut cmd)
-        .wait_output(Duration::from_secs(60))
-        .unwrap_or_else(|| panic!("ros2 param get {node} {name} did not end"));
-    let text = String::from_utf8_lossy(&out.stdout).trim().to_string();
-    assert!(
-        out.status.success(),
-        "ros2 param get {node} {name}: {text}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    eprintln!("ros2 param get {node} {name}: {text}");
-    text
+    for attempt in 1.. {
+        let mut cmd = ros2_command(&s.venv, "ros2", &[overlay.as_path()], &dir.join("cli_log"));
+        cmd.args(["param", "get", "--no-daemon", "--timeout", "10", node, name])
+            .env("HOME", dir.join("home"))
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        let out = Peer::spawn("ros2 param get", &mut cmd)
+            .wait_output(Duration::from_secs(60))
+            .unwrap_or_else(|| panic!("ros2 param get {node} {name} did not end"));
+        let text = String::from_utf8_lossy(&out.stdout).trim().to_string();
+        let err = String::from_utf8_lossy(&out.stderr);
+        if !out.status.success() && attempt < 3 && format!("{text}{err}").contains("timed out") {
+            eprintln!("ros2 param get {node} {name}: {text}{err} (attempt {attempt}; again)");
+            continue;
+        }
+        assert!(
+            out.status.success(),
+            "ros2 param get {node} {name}: {text}{err}"
+        );
+        eprintln!("ros2 param get {node} {name}: {text}");
+        return text;
+    }
+    unreachable!()
 }
 
 /// Messages with `event` received at or after wall time `since` (seconds).
