@@ -9,7 +9,19 @@ use super::msg::Message;
 use serde_json::Value;
 use std::panic::Location;
 
-/// Quality of service, reduced to what both middlewares express.
+/// Quality of service, reduced to what both middlewares express. Every topic of every node
+/// takes one of the profiles below (REP 2003, "Sensor Data and Map QoS Settings"); the
+/// README's node table lists which.
+///
+/// | profile | reliability | durability | history | for |
+/// |---|---|---|---|---|
+/// | [`Qos::default`] | reliable | volatile | keep last 10 | commands, results, /tf, /diagnostics |
+/// | [`Qos::sensor_stream`] | reliable | volatile | keep last 10 | publishers of scan, odom, images, camera_info |
+/// | [`Qos::sensor_data`] | best effort | volatile | keep last 5 | our subscriptions to those |
+/// | [`Qos::latched`] | reliable | transient local | keep last 1 | /tf_static, radae/status |
+///
+/// A reliable publisher matches reliable and best-effort subscribers; a best-effort one
+/// matches no reliable subscriber (ROS 2's default), hence reliable sensor publishers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Qos {
     /// Messages kept per publisher/subscription (ROS 1 queue_size, ROS 2 keep-last depth).
@@ -18,6 +30,11 @@ pub struct Qos {
     pub reliable: bool,
     /// Late subscribers get the last message: ROS 1 latching, ROS 2 transient-local.
     pub latched: bool,
+    /// ROS 2, reliable publishers: when `depth` messages wait for a subscriber's
+    /// acknowledgement, drop the new one at once (a sensor stream: the next reading replaces
+    /// it) instead of waiting up to 100 ms for room. Either way a message that finds no room
+    /// is dropped and counted ([`super::Publisher::dropped`]), never an error.
+    pub drop_when_full: bool,
 }
 
 impl Default for Qos {
@@ -27,26 +44,46 @@ impl Default for Qos {
             depth: 10,
             reliable: true,
             latched: false,
+            drop_when_full: false,
         }
     }
 }
 
 impl Qos {
-    /// Sensor streams: best effort, keep last 5 (ROS 2's sensor-data profile).
+    /// Subscriptions to sensor streams: best effort, keep last 5, volatile (rclcpp's
+    /// SensorDataQoS): matches reliable and best-effort publishers alike, and a lost sample
+    /// is never waited for.
     pub fn sensor_data() -> Self {
         Qos {
             depth: 5,
             reliable: false,
             latched: false,
+            drop_when_full: true,
         }
     }
 
-    /// Reliable and latched, depth 1: state that late joiners need (maps, status).
+    /// Publishers of sensor streams (scan, odom, camera images and camera_info): reliable,
+    /// keep last 10, volatile, as REP 2003 asks of drivers (SystemDefaultsQoS, reliable on
+    /// every DDS), so that subscribers with ROS 2's default QoS and with SensorDataQoS both
+    /// match. A subscriber too slow to acknowledge 10 messages loses the newest instead of
+    /// stalling the driver.
+    pub fn sensor_stream() -> Self {
+        Qos {
+            depth: 10,
+            reliable: true,
+            latched: false,
+            drop_when_full: true,
+        }
+    }
+
+    /// Reliable and latched (transient local), depth 1: state that late joiners need
+    /// (/tf_static as tf2's StaticBroadcasterQoS, radae/status).
     pub fn latched() -> Self {
         Qos {
             depth: 1,
             reliable: true,
             latched: true,
+            drop_when_full: false,
         }
     }
 

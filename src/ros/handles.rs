@@ -69,6 +69,11 @@ pub(crate) trait RawPublisher<M>: Send + Sync {
     fn publish(&self, msg: M, topic: &str) -> Result<(), RosError>;
     /// Number of subscribers currently matched.
     fn subscriber_count(&self) -> usize;
+    /// Messages dropped because a reliable subscriber had not acknowledged the earlier ones
+    /// ([`super::Qos::drop_when_full`]); ROS 1 queues them in rosrust instead.
+    fn dropped(&self) -> u64 {
+        0
+    }
 }
 
 /// A typed publisher on either middleware.
@@ -96,6 +101,12 @@ impl<M: Message> Publisher<M> {
     /// Number of subscribers currently matched.
     pub fn subscriber_count(&self) -> usize {
         self.inner.subscriber_count()
+    }
+
+    /// Messages dropped so far because the send window was full of messages a reliable
+    /// subscriber had not acknowledged (a subscriber too slow or gone without a word).
+    pub fn dropped(&self) -> u64 {
+        self.inner.dropped()
     }
 
     /// Waits until at least `n` subscribers are matched; false on timeout. Useful because

@@ -21,7 +21,7 @@ use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
 use serde_json::Value;
 use std::net::Ipv4Addr;
 use std::panic::Location;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
 /// Set by SIGINT/SIGTERM: one handler per process, as there is one node per executable.
@@ -67,13 +67,26 @@ pub(crate) struct Ros2Node {
 struct Ros2Publisher<M: Message> {
     publisher: ros2_client::dds::Publisher<M>,
     node: Arc<Mutex<ros2_client::dds::Node>>,
+    /// Messages that found the reliable send window full (see [`Qos::drop_when_full`]).
+    dropped: AtomicU64,
 }
 
 impl<M: Message> RawPublisher<M> for Ros2Publisher<M> {
     fn publish(&self, msg: M, topic: &str) -> Result<(), RosError> {
-        self.publisher
-            .publish(msg)
-            .map_err(|e| err(&format!("publish on {topic}"), e))
+        match self.publisher.publish(msg) {
+            Ok(()) => Ok(()),
+            // A subscriber that stopped acknowledging must not stop the node: the message
+            // is lost for everyone, as a best-effort one would be, and counted.
+            Err(ros2_client::WriteError::WouldBlock { .. }) => {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+                Ok(())
+            }
+            Err(e) => Err(err(&format!("publish on {topic}"), e)),
+        }
+    }
+
+    fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
     }
 
     fn subscriber_count(&self) -> usize {
@@ -163,10 +176,15 @@ fn from_parameter(p: ParameterValue) -> Option<Value> {
     })
 }
 
+/// The one mapping of our [`Qos`] profiles onto ros2-client's.
 fn qos_profile(q: Qos) -> QosProfile {
     let reliability = if q.reliable {
         Reliability::Reliable {
-            when_full: WhenFull::DEFAULT,
+            when_full: if q.drop_when_full {
+                WhenFull::Fail
+            } else {
+                WhenFull::DEFAULT
+            },
         }
     } else {
         Reliability::BestEffort
@@ -245,6 +263,12 @@ impl Ros2Node {
         };
         let v1 = validate.clone();
         let mut options = NodeOptions::new()
+            // ros2-client's spinner would read /clock typed builtin_interfaces/Time, which
+            // no ROS 2 /clock publisher (rosgraph_msgs/Clock) matches, through a reader no
+            // node owns in ros_discovery_info: `ros2 topic list -t` showed two types on
+            // /clock and `_NODE_NAME_UNKNOWN_` readers. We follow /clock ourselves (below).
+            // The option is our patch of ros2-client (patches/ros2-client).
+            .sim_clock_subscription(false)
             .enable_rosout(true)
             .start_parameter_services(false)
             .allow_undeclared_parameters(true)
@@ -295,7 +319,8 @@ impl Ros2Node {
             _context: context,
         };
         // ros2-client's own sim time listens to /clock typed builtin_interfaces/Time, which
-        // ROS 2 publishers of rosgraph_msgs/Clock never match; follow /clock here instead.
+        // ROS 2 publishers of rosgraph_msgs/Clock never match (and is off, above); follow
+        // /clock here instead, with rclcpp's ClockQoS (best effort, keep last 1).
         if me.use_sim_time() {
             let clock = Arc::new(Mutex::new(Time::default()));
             let c = clock.clone();
@@ -396,6 +421,7 @@ impl Middleware for Ros2Node {
         let raw = Ros2Publisher {
             publisher,
             node: self.node.clone(),
+            dropped: AtomicU64::new(0),
         };
         Ok(Publisher::new(resolved, Box::new(raw)))
     }

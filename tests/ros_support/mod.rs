@@ -659,7 +659,8 @@ pub fn ros2_command(venv: &Path, program: &str, overlays: &[&Path], log_dir: &Pa
         .env_remove("ROS_VERSION")
         .env_remove("PYTHONPATH");
     if !py.is_empty() {
-        c.env("PYTHONPATH", join(py)).env("LD_LIBRARY_PATH", join(ld));
+        c.env("PYTHONPATH", join(py))
+            .env("LD_LIBRARY_PATH", join(ld));
     }
     c
 }

@@ -100,8 +100,8 @@ impl NodeTask for CameraNode {
     fn new(node: &Node) -> Result<Self, Failure> {
         let cfg = config(node)?;
         let diagnostics_period = period_param(node, "diagnostics_period", 1.0)?;
-        let images = node.publisher("camera/image_raw", Qos::sensor_data())?;
-        let infos = node.publisher("camera/camera_info", Qos::sensor_data())?;
+        let images = node.publisher("camera/image_raw", Qos::sensor_stream())?;
+        let infos = node.publisher("camera/camera_info", Qos::sensor_stream())?;
         Ok(CameraNode {
             driver: driver(&cfg),
             cfg,

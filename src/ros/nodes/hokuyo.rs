@@ -75,7 +75,7 @@ impl NodeTask for HokuyoNode {
             .validate()
             .map_err(|e| Failure::Config(e.to_string()))?;
         let diagnostics_period = period_param(node, "diagnostics_period", 1.0)?;
-        let scans = node.publisher::<LaserScan>("scan", Qos::sensor_data())?;
+        let scans = node.publisher::<LaserScan>("scan", Qos::sensor_stream())?;
         let driver = Driver::new(cfg);
         let frame_id = driver.config().laser_frame_id.clone();
         node.info(format!(

@@ -79,14 +79,15 @@ impl Io {
     fn new(node: &Node, publish_clock: bool) -> Result<Self, RosError> {
         Ok(Io {
             cmds: node.subscribe("cmd_vel", Qos::default())?,
-            scan: node.publisher("scan", Qos::sensor_data())?,
-            odom: node.publisher("odom", Qos::sensor_data())?,
-            tf: node.publisher("/tf", Qos::default())?,
+            scan: node.publisher("scan", Qos::sensor_stream())?,
+            odom: node.publisher("odom", Qos::sensor_stream())?,
+            // tf2's DynamicBroadcasterQoS: reliable, keep last 100.
+            tf: node.publisher("/tf", Qos::default().with_depth(100))?,
             tf_static: node.publisher("/tf_static", Qos::latched())?,
-            image: node.publisher("camera/image_raw", Qos::sensor_data())?,
-            info: node.publisher("camera/camera_info", Qos::sensor_data())?,
+            image: node.publisher("camera/image_raw", Qos::sensor_stream())?,
+            info: node.publisher("camera/camera_info", Qos::sensor_stream())?,
             clock: match publish_clock {
-                true => Some(node.publisher("/clock", Qos::default())?),
+                true => Some(node.publisher("/clock", Qos::sensor_stream())?),
                 false => None,
             },
         })
@@ -194,6 +195,29 @@ impl NodeTask for SimNode {
             std::thread::sleep(due - now);
         }
         Ok(())
+    }
+
+    fn stop(&mut self, cx: &mut Context) {
+        // Reliable publishers drop what a subscriber did not acknowledge in time: say so.
+        let io = &self.io;
+        let dropped = [
+            ("camera/image_raw", io.image.dropped()),
+            ("camera/camera_info", io.info.dropped()),
+            ("scan", io.scan.dropped()),
+            ("odom", io.odom.dropped()),
+        ];
+        let lost: Vec<String> = dropped
+            .iter()
+            .filter(|(_, n)| *n > 0)
+            .map(|(t, n)| format!("{t} {n}"))
+            .collect();
+        if !lost.is_empty() {
+            cx.node.warn(format!(
+                "messages dropped because a reliable subscriber had not acknowledged the \
+                 earlier ones: {}",
+                lost.join(", ")
+            ));
+        }
     }
 }
 
