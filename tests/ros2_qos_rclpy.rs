@@ -643,7 +643,7 @@ fn camera_images_inside() {
     let video = d.join("indexed.avi");
     indexed_video(&video, ((WINDOW + WARMUP + 25.0) * RATE) as usize);
     let bag = d.join("bag");
-    let mut rec = recorder(&bag, "/camera/image_raw", &d.join("record.log"));
+    let rec = recorder(&bag, "/camera/image_raw", &d.join("record.log"));
     let mut cam: Option<Peer> = None;
     let (ours, peers) = measure(
         &venv,
