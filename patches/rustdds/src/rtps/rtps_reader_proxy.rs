@@ -595,6 +595,11 @@ impl RtpsReaderProxy {
     }
   }
 
+  // radae_nav patch: whether the reader asked for fragments of `seq_num` (NACK_FRAG).
+  pub fn frags_requested_for(&self, seq_num: SequenceNumber) -> bool {
+    self.frags_requested.get(&seq_num).is_some_and(|rf| rf.any())
+  }
+
   pub fn repair_frags_requested(&self) -> bool {
     self.frags_requested.values().any(|rf| rf.any())
   }

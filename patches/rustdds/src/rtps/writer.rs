@@ -1492,6 +1492,13 @@ impl Writer {
       let Some(cc) = cache_change else {
         continue;
       };
+      // radae_nav patch: a sample the reader holds in part and asked fragments of
+      // (NACK_FRAG) is repaired by SendRepairFrags; sending it whole again as well, in one
+      // burst, overflowed a Fast DDS reader's socket buffer round after round.
+      if reader_proxy.frags_requested_for(unsent_sn) {
+        reader_proxy.mark_change_sent(unsent_sn);
+        continue;
+      }
       let payload_size = cc.data_value.payload_size();
       if !coalesce || payload_size > self.max_unfragmented_serialized_payload(Some(reader_proxy)) {
         // Keep the order: whatever is packed so far goes first.
