@@ -218,8 +218,8 @@ impl NodeTask for CameraNode {
         let params = node.params_over(CameraParams::default())?;
         let (cfg, diagnostics_period) = params.clone().validate()?;
         node.declare(&params, CAMERA_PARAMS)?;
-        let images = node.publisher("camera/image_raw", Qos::sensor_data())?;
-        let infos = node.publisher("camera/camera_info", Qos::sensor_data())?;
+        let images = node.publisher("camera/image_raw", Qos::sensor_stream())?;
+        let infos = node.publisher("camera/camera_info", Qos::sensor_stream())?;
         Ok(CameraNode {
             driver: driver(&cfg),
             cfg,

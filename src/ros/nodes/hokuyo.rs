@@ -202,7 +202,7 @@ impl NodeTask for HokuyoNode {
         let params = node.params_over(HokuyoParams::default())?;
         let (cfg, diagnostics_period) = params.clone().validate()?;
         node.declare(&params, HOKUYO_PARAMS)?;
-        let scans = node.publisher::<LaserScan>("scan", Qos::sensor_data())?;
+        let scans = node.publisher::<LaserScan>("scan", Qos::sensor_stream())?;
         let driver = Driver::new(cfg);
         let frame_id = driver.config().laser_frame_id.clone();
         node.info(format!(
