@@ -19,6 +19,7 @@
 //! - [`scip`]: the Hokuyo SCIP 2.0 protocol and a device emulator.
 //! - [`camera`]: camera capture (OpenCV under feature `camera`), camera_info, diagnostics.
 //! - [`experiment`]: the paper's experiment (section 5), its table and figures.
+//! - [`bench`]: the timings behind `radae-nav bench` (above [`method`], which it times).
 //! - [`checked`]: the one pattern of checked configurations ([`checked::Validate`]).
 //! - [`bag`]: recording ROS 2 topics to rosbag2 (MCAP) bags; reading those and ROS 1 bags.
 //!
@@ -26,9 +27,12 @@
 //! live in thin adapters at the edges.
 
 #![warn(missing_docs)]
+// Every unsafe fn says what its caller must guarantee, every unsafe block why it does.
+#![warn(clippy::missing_safety_doc, clippy::undocumented_unsafe_blocks)]
 
 pub mod action;
 pub mod bag;
+pub mod bench;
 pub mod camera;
 pub mod checked;
 pub mod experiment;

@@ -166,22 +166,45 @@ struct BenchArgs {
 }
 
 fn bench(a: BenchArgs) -> Result<(), String> {
-    let opts = radae_nav::learn::bench::BenchOptions {
+    let opts = radae_nav::bench::BenchOptions {
         steps: a.steps,
         episodes: a.episodes,
         images_per_episode: a.images.max(1),
         ..Default::default()
     };
-    let report = radae_nav::learn::bench::run(&opts);
+    let report = radae_nav::bench::run(&opts);
     let text = serde_json::to_string(&report).map_err(|e| e.to_string())?;
     if !a.json {
-        eprintln!(
-            "sgd step {:.3} ms ({:.1} GFLOP/s); episode ms: {:?}",
-            report.sgd_step_ms, report.sgd_step_gflops, report.episode_ms
-        );
+        eprintln!("{}", bench_summary(&report));
     }
     println!("{text}");
     Ok(())
+}
+
+/// The bench's headline figures as a few lines: the peak, the step's and radae3's
+/// episode's rates against it.
+fn bench_summary(r: &radae_nav::bench::BenchReport) -> String {
+    let pct = |x: Option<f64>| x.map_or("-".to_string(), |f| format!("{:.0} %", 100.0 * f));
+    let ep = |name: &str| {
+        format!(
+            "{name} {:.2} ms ({:.2} CPU), {:.1} GFLOP/s, {} of peak",
+            r.episode_ms[name],
+            r.episode_cpu_ms[name],
+            r.episode_gflops[name],
+            pct(r.episode_fraction_of_peak.get(name).copied())
+        )
+    };
+    format!(
+        "peak (AVX2 FMA, one core, measured): {}\nsgd step {:.3} ms ({:.3} CPU), {:.1} GFLOP/s, {} of peak\n{}\n{}\nepisode ms: {:?}",
+        r.peak_gflops.map_or("-".to_string(), |p| format!("{p:.1} GFLOP/s")),
+        r.sgd_step_ms,
+        r.sgd_step_cpu_ms,
+        r.sgd_step_gflops,
+        pct(r.fraction_of_peak),
+        ep("radae3"),
+        ep("radae3_dense"),
+        r.episode_ms
+    )
 }
 
 #[derive(Args, Debug)]

@@ -18,7 +18,6 @@
 //!   budgets, how the per-layer controllers share the work.
 //! - [`checkpoint`]: versioned, checksummed, atomic save / load of a whole model.
 //! - [`visualize`]: activation-maximisation filters as PNG grids (the filter figure).
-//! - [`bench`](mod@bench): the timings behind `radae-nav bench`.
 //!
 //! ```
 //! use radae_nav::learn::{checkpoint, model::Model, Learner};
@@ -35,12 +34,11 @@
 //! ```
 
 pub mod adapt;
-pub mod bench;
 pub mod checkpoint;
 pub mod config;
 pub mod controller;
 mod learner;
-mod math;
+pub(crate) mod math;
 pub mod model;
 pub mod network;
 pub mod pools;

@@ -319,7 +319,7 @@ impl Network {
             let lo = View::cols_of(&ws.lo[l], 0, k);
             if l == 0 && next0 {
                 let x = View::cols_of(&ws.lo[0], 0, b);
-                gemm_then(-lr, hi, lo.t(), 1.0, &mut layer.w, x, &mut ws.enc0, 0);
+                gemm_then(-lr, hi, lo.t(), 1.0, &mut layer.w, x, &mut ws.enc0);
             } else {
                 gemm(-lr, hi, lo.t(), 1.0, &mut layer.w);
             }
