@@ -384,6 +384,9 @@ pub fn nearest_among(
     let mut ring = vec![(f64::INFINITY, f64::NAN); n_min];
     let mut filled = 0usize;
     let mut head = 0usize;
+    // Entries since the last +inf one: a window holding +inf has +inf as its maximum and
+    // cannot win, so its maximum is not computed (most beams are out of a drive's path).
+    let mut since_inf = 0usize;
     let mut best: Option<Proximity> = None;
     for beam in beams {
         let entry = match *beam {
@@ -404,7 +407,15 @@ pub fn nearest_among(
             head = 0;
         }
         filled = (filled + 1).min(n_min);
-        if filled == n_min {
+        since_inf = if entry.0 == f64::INFINITY {
+            0
+        } else {
+            since_inf + 1
+        };
+        // The window's maximum is at least the new entry's distance (unless NaN), so an
+        // entry at or past the best so far cannot make its window win either.
+        let beaten = best.is_some_and(|b| entry.0 >= b.distance);
+        if filled == n_min && since_inf >= n_min && !beaten {
             let worst = ring
                 .iter()
                 .copied()
@@ -830,7 +841,69 @@ mod tests {
                 .reduce(f64::min)
         }
 
+        /// [`nearest_among`] as first written (every window's maximum computed), to which
+        /// the pruned one must agree bit for bit, bearing included.
+        fn unpruned(cfg: &ValidSafetyConfig, beams: &[BaseBeam], m: Motion) -> Option<(u64, u64)> {
+            let (sector, r, n) = (
+                sector_of(cfg, m)?,
+                cfg.inflated_radius(),
+                cfg.min_consecutive_beams,
+            );
+            let mut win: Vec<(f64, f64)> = vec![(f64::INFINITY, f64::NAN); n];
+            let (mut seen, mut best) = (0usize, None::<(f64, f64)>);
+            for b in beams {
+                let e = match *b {
+                    BaseBeam::Invalid => continue,
+                    BaseBeam::Free => (f64::INFINITY, f64::NAN),
+                    BaseBeam::Point { x, y, bearing } => match path_distance(m, x, y, r) {
+                        Some(d) if sector.contains(bearing) => (d, bearing),
+                        _ => (f64::INFINITY, bearing),
+                    },
+                };
+                win[seen % n] = e;
+                seen += 1;
+                let w = win.iter().fold((f64::NEG_INFINITY, f64::NAN), |a, b| {
+                    if b.0 > a.0 {
+                        *b
+                    } else {
+                        a
+                    }
+                });
+                if seen >= n && w.0.is_finite() && best.is_none_or(|b| w.0 < b.0) {
+                    best = Some(w);
+                }
+            }
+            best.map(|(d, b)| (d.to_bits(), b.to_bits()))
+        }
+
         proptest! {
+            #[test]
+            fn pruned_nearest_equals_unpruned(
+                ranges in proptest::collection::vec(beam(), 1..300), n_min in 1usize..6
+            ) {
+                let n = ranges.len();
+                let inc = if n > 1 { 270f64.to_radians() / (n - 1) as f64 } else { 0.01 };
+                let s = LaserScan {
+                    angle_min: -135f64.to_radians(),
+                    angle_max: -135f64.to_radians() + (n - 1) as f64 * inc,
+                    angle_increment: inc,
+                    range_min: 0.02,
+                    range_max: 30.0,
+                    ranges,
+                    ..LaserScan::default()
+                };
+                let cfg = SafetyConfig { min_consecutive_beams: n_min, ..SafetyConfig::default() }
+                    .validate()
+                    .unwrap();
+                let mut beams = Vec::new();
+                beams_in_base_frame(&cfg, &s, &mut beams);
+                for m in Motion::CHECKED {
+                    let got = nearest_among(&cfg, &beams, m)
+                        .map(|p| (p.distance.to_bits(), p.bearing.to_bits()));
+                    prop_assert_eq!(got, unpruned(&cfg, &beams, m));
+                }
+            }
+
             #[test]
             fn robust_distance_is_never_below_the_raw_minimum(
                 ranges in proptest::collection::vec(beam(), 1..200)
