@@ -215,6 +215,9 @@ pub fn nearest_among(
     let mut ring = vec![(f64::INFINITY, f64::NAN); n_min];
     let mut filled = 0usize;
     let mut head = 0usize;
+    // Entries since the last +inf one: a window holding +inf has +inf as its maximum and
+    // cannot win, so its maximum is not computed (most beams are out of a drive's path).
+    let mut since_inf = 0usize;
     let mut best: Option<Proximity> = None;
     for beam in beams {
         let entry = match *beam {
@@ -235,7 +238,15 @@ pub fn nearest_among(
             head = 0;
         }
         filled = (filled + 1).min(n_min);
-        if filled == n_min {
+        since_inf = if entry.0 == f64::INFINITY {
+            0
+        } else {
+            since_inf + 1
+        };
+        // The window's maximum is at least the new entry's distance (unless NaN), so an
+        // entry at or past the best so far cannot make its window win either.
+        let beaten = best.is_some_and(|b| entry.0 >= b.distance);
+        if filled == n_min && since_inf >= n_min && !beaten {
             let worst = ring
                 .iter()
                 .copied()
