@@ -16,6 +16,8 @@ df -h . | tail -1 | awk '{print "test.sh: disk free before the build: " $4}'
 
 cargo fmt --check
 cargo clippy --all-targets -- -D warnings
+# The layout rules of src/ (file and function sizes, no import cycles, no import from a layer above).
+python3 scripts/layout_check.py
 # Slow (a cargo build of the package inside two colcon workspaces, ament_cmake + rosidl and
 # catkin + message_generation): run once, reusing target/, with the camera feature the camera
 # tests below build anyway. Its install trees are kept for the tests that use our message
