@@ -26,8 +26,8 @@ cargo test --features camera --test camera_opencv
 cargo test --features camera --test camera_node_ros1 --test camera_node_ros2 --test robot_launch_ros1
 # Slow (a cargo build of the package inside two colcon workspaces): run once, reusing target/,
 # with the camera feature the tests above built. Its ROS 2 install tree is kept for
-# tests/ros2_launch.rs: ROS 2's own `ros2 launch` (../shared/vendor/ros2-launch) runs our
-# launch files over it.
+# tests/ros2_launch.rs: ROS 2's own `ros2 launch` (vendored outside the repository; the test
+# names the folder it needs, $RADAE_ROS2_LAUNCH) runs our launch files over it.
 ROS2_INSTALL="$(mktemp -d /tmp/radae-ros2-install.XXXXXX)"
 trap 'rm -rf "$ROS2_INSTALL"' EXIT
 RADAE_CARGO_FEATURES=camera RADAE_COLCON_ROS2_INSTALL="$ROS2_INSTALL" bash tests/colcon_build.sh

@@ -1,5 +1,5 @@
-//! The structural operations of RA-DAE (section 4, eq. 2; ALGORITHM.md 4) on a
-//! [`Network`] whose layers really change size: Increment(Delta) and Merge(Delta). The
+//! The structural operations of RA-DAE (section 4, eq. 2; docs/ALGORITHM.md section 4) on
+//! a [`Network`] whose layers really change size: Increment(Delta) and Merge(Delta). The
 //! data-driven parts (training the new neurons on B_r, fine-tuning, Pool on B_ft) live in
 //! the model ([`crate::learn::model`]), which owns the pools.
 //!

@@ -104,8 +104,8 @@ pub struct LearnerConfig {
     pub batch_size: usize,
     /// Masking-noise probability: each input set to 0 (section 3.3: 0.15).
     pub corruption: f32,
-    /// Weight of L_gen in the combined objective L_disc + lambda * L_gen (ALGORITHM.md 1).
-    /// L_gen is the paper's sum over the d pixels, so lambda is small.
+    /// Weight of L_gen in the combined objective L_disc + lambda * L_gen (docs/ALGORITHM.md
+    /// section 1). L_gen is the paper's sum over the d pixels, so lambda is small.
     pub lambda: f32,
     /// Neurons added by Increment and removed by Merge (section 4: Delta = 5).
     pub delta: usize,

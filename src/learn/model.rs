@@ -8,7 +8,7 @@
 //! | SDAE | 256/196/128 (or 256), fixed | B_r, B_ft | warm-up pretraining, then Pool |
 //! | LR | none | none | none |
 //!
-//! # One episode (Algorithm 1, "Train RA-DAE_a"; ALGORITHM.md 2)
+//! # One episode (Algorithm 1, "Train RA-DAE_a"; docs/ALGORITHM.md section 2)
 //! 1. The images of the decision are folded into the running mean image (section 5; the
 //!    mean starts mid-grey, see [`MeanImage`]).
 //! 2. They are split into batches of 5 (a shorter last batch is kept) and each batch takes
@@ -30,7 +30,7 @@
 //!      `finetune_batches` combined steps. Without the threshold the controller could
 //!      average distinct features away and shrink a layer to `min_layer`.
 //!
-//! # How the per-layer controllers share the work (ALGORITHM.md 4)
+//! # How the per-layer controllers share the work (docs/ALGORITHM.md section 4)
 //! One [`QController`] per hidden layer, and one adaptation per episode: after warm-up,
 //! episode n hands the decision to layer `(n - eta1 - 1) mod J` (round robin, so no two
 //! layers ever adapt at once and each layer gets every J-th episode). Each controller's

@@ -215,7 +215,7 @@ pub struct Navigator {
 }
 
 /// Keeps the later half of the whole batches of `frames` (the ones nearest the decision
-/// point; ALGORITHM.md section 2). With fewer frames than one batch, keeps them all.
+/// point; docs/ALGORITHM.md section 2). With fewer frames than one batch, keeps them all.
 ///
 /// ```
 /// use radae_nav::nav::navigator::decision_images;

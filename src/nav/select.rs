@@ -1,5 +1,5 @@
 //! Choosing the next move from the heads' probabilities (eq. 5, as the authors implemented
-//! it; ALGORITHM.md section 5).
+//! it; docs/ALGORITHM.md section 5).
 
 use crate::action::{Action, NUM_ACTIONS};
 use crate::checked::Validate;

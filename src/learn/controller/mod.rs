@@ -1,5 +1,5 @@
 //! The adaptation MDP of RA-DAE and its Q-learning controller (section 4, eqs. 1-4;
-//! ALGORITHM.md section 4).
+//! docs/ALGORITHM.md section 4).
 //!
 //! - State (eq. 1): s = (EMA of L_gen, EMA of L_disc, nu_l), see [`Ema`], [`State`],
 //!   [`LossTracker`].

@@ -43,8 +43,8 @@ impl Network {
     }
 
     /// Per-image reconstruction error (layer-wise DAE cross-entropy, clean input) of
-    /// layer `l`: Increment uses it to pick the harder examples of B_r (ALGORITHM.md 4,
-    /// authors: above-median error).
+    /// layer `l`: Increment uses it to pick the harder examples of B_r (docs/ALGORITHM.md
+    /// section 4, authors: above-median error).
     pub fn layer_recon_errors(
         &self,
         l: usize,

@@ -1,12 +1,12 @@
 //! The network shared by RA-DAE, SDAE and LR: tied-weight sigmoid denoising autoencoder
 //! layers (section 3), and K single-output sigmoid heads on the top layer (section 4,
-//! "K single node softmax layers"; ALGORITHM.md 1).
+//! "K single node softmax layers"; docs/ALGORITHM.md section 1).
 //!
 //! Notation follows the paper: hidden layer l (1-based in the comments, 0-based in the
 //! code) computes `h_l = sig(W_l h_{l-1} + b_l)` and reconstructs its input with the
 //! tied decoder `sig(W_l^T h_l + b'_l)`; head k outputs `p_k = sig(v_k . h_J + c_k)`.
 //!
-//! # Mean subtraction meets cross-entropy (ALGORITHM.md 1)
+//! # Mean subtraction meets cross-entropy (docs/ALGORITHM.md section 1)
 //! The encoder is fed the **centred** image `x - mean` (section 5's zero-mean input), and
 //! the bottom decoder reconstructs the **[0, 1]** image `x`, the only target for which the
 //! paper's cross-entropy L_gen is defined. The decoder bias `b'_1` absorbs the mean. A
@@ -18,10 +18,10 @@
 //! - L_gen (section 3.1): cross-entropy summed over the reconstructed values, averaged
 //!   over the batch.
 //! - L_disc (section 3.2): binary cross-entropy of the head of the batch's move.
-//! - Combined (ALGORITHM.md 1, the authors' fine-tuning objective): L_disc + lambda *
-//!   L_gen, where L_gen is the reconstruction of the input through the whole stack
-//!   (encode to h_J, decode down with the tied transposes). One forward pass on the
-//!   clean input serves both terms, so a step costs one pass through W_1 each way.
+//! - Combined (docs/ALGORITHM.md section 1, the authors' fine-tuning objective):
+//!   L_disc + lambda * L_gen, where L_gen is the reconstruction of the input through the
+//!   whole stack (encode to h_J, decode down with the tied transposes). One forward pass
+//!   on the clean input serves both terms, so a step costs one pass through W_1 each way.
 //! - Layer-wise DAE objective (greedy pretraining, and Increment's training of new
 //!   neurons): layer l reconstructs its clean input from its masked input.
 //!

@@ -349,13 +349,13 @@ impl Network {
         }
     }
 
-    /// One SGD step of the combined objective L_disc + lambda * L_gen (ALGORITHM.md 1) on
-    /// a batch with head targets `targets`, training every labelled head and every hidden
-    /// layer.
+    /// One SGD step of the combined objective L_disc + lambda * L_gen (docs/ALGORITHM.md
+    /// section 1) on a batch with head targets `targets`, training every labelled head and
+    /// every hidden layer.
     ///
     /// The input is **clean**: masking noise belongs to the generative, layer-wise
-    /// training ([`Network::layer_dae_step`]; ALGORITHM.md 1, "for generative training"),
-    /// as in SDAE's supervised fine-tuning (Vincent et al. 2010). Masking here too made
+    /// training ([`Network::layer_dae_step`]; docs/ALGORITHM.md section 1, "Denoising"), as
+    /// in SDAE's supervised fine-tuning (Vincent et al. 2010). Masking here too made
     /// the 3-layer heads learn far slower (the prediction sees clean images), and here
     /// the reconstruction term is a regulariser, not the denoising criterion.
     pub fn combined_step<'a, I>(

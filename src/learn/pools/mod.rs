@@ -1,5 +1,5 @@
 //! The data pools of RA-DAE (section 4): B_r, the tau most recent batches, and B_ft, the
-//! fine-tuning pool of eq. 6 (ALGORITHM.md section 3).
+//! fine-tuning pool of eq. 6 (docs/ALGORITHM.md section 3).
 //!
 //! Images are stored as the camera's 8-bit [`Observation`]s behind an [`Arc`], so an image
 //! held by both pools costs its 7424 bytes once; at tau = 10000 batches of 5 images an `f32`
