@@ -9,9 +9,9 @@
   <arg name="hokuyo_port" default="/dev/ttyACM0"/>
   <!-- paper (Algorithm 1 and eq. 5 as published) or dense (laser labels for every move,
        escape, greedy selection, tuned training; README "Methods"). -->
-  <arg name="method" default="paper"/>
+  <arg name="method" default="dense"/>
   <arg name="model" default="radae"/>
-  <arg name="layers" default="1"/>
+  <arg name="layers" default="3"/>
   <arg name="seed" default="1"/>
   <arg name="checkpoint" default="$(env HOME)/.ros/radae_nav.ckpt"/>
   <arg name="cfg" default="$(find radae_nav)/launch_configs/ros1"/>

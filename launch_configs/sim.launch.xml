@@ -6,9 +6,9 @@
   <arg name="seed" default="1"/>
   <!-- paper (Algorithm 1 and eq. 5 as published) or dense (laser labels for every move,
        escape, greedy selection, tuned training; README "Methods"). -->
-  <arg name="method" default="paper"/>
+  <arg name="method" default="dense"/>
   <arg name="model" default="radae"/>
-  <arg name="layers" default="1"/>
+  <arg name="layers" default="3"/>
   <arg name="checkpoint" default=""/>
   <arg name="sim_speed" default="1.0"/>
   <arg name="lockstep" default="false"/>

@@ -21,15 +21,24 @@ use std::str::FromStr;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
-    /// The paper's method as we read it (ALGORITHM.md): the reference row of every table.
-    #[default]
+    /// The paper's method as we read it (docs/ALGORITHM.md sections 1-8): the reference
+    /// row of every table, `--method paper`.
     Paper,
     /// Dense laser self-supervision, escape from traps, greedy selection, and training
-    /// settings that let the features learn.
+    /// settings that let the features learn: the default of the experiment, `replay`, the
+    /// nodes and the launch files, since it is the one that learns (docs/ALGORITHM.md
+    /// section 9).
+    #[default]
     Dense,
 }
 
 impl Method {
+    /// [`Method::Paper`], the method of files written before the method was recorded
+    /// (results.json, experiment settings): serde's default for a missing `method`.
+    pub fn paper() -> Method {
+        Method::Paper
+    }
+
     /// The name on the command line, in results.json and in node parameters.
     pub fn name(self) -> &'static str {
         match self {

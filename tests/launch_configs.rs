@@ -39,6 +39,11 @@ fn ros1_and_ros2_defaults_agree_and_are_known() {
     // The node's defaults are the library's, so the node and the experiment agree.
     assert_eq!(cfg, SafetyConfig::default());
     let radae = load(dir().join("ros1/radae_node.yaml"));
+    // One set of defaults: the nodes' method and depth are the experiment's.
+    let experiment = radae_nav::experiment::config::ExperimentConfig::default();
+    assert_eq!(radae["method"], experiment.method.name());
+    assert_eq!(radae["method"], radae_nav::method::Method::default().name());
+    assert_eq!(radae["layers"], experiment.layers);
     let core = without(
         &radae,
         &[

@@ -1,7 +1,7 @@
 # radae_node defaults (ROS 1). Keep in step with ../ros2/radae_node.yaml.
-method: paper
+method: dense
 model: radae
-layers: 1
+layers: 3
 seed: 1
 checkpoint: ""
 checkpoint_period: 25

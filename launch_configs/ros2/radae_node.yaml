@@ -1,9 +1,9 @@
 # radae_node defaults (ROS 2 params file, any node name). Keep in step with ../ros1/radae_node.yaml.
 /**:
   ros__parameters:
-    method: paper
+    method: dense
     model: radae
-    layers: 1
+    layers: 3
     seed: 1
     checkpoint: ""
     checkpoint_period: 25

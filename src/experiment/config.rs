@@ -182,7 +182,7 @@ pub struct ExperimentConfig {
     /// The run to record as an MCAP bag, if any.
     pub record: Option<RecordRun>,
     /// The method every learner and the loop run ([`crate::method`]).
-    #[serde(default)]
+    #[serde(default = "crate::method::Method::paper")]
     pub method: crate::method::Method,
     /// Training settings overriding the method's.
     #[serde(default)]
@@ -208,9 +208,9 @@ impl Default for ExperimentConfig {
             seeds: vec![1, 2, 3, 4, 5],
             jobs: 2,
             record: None,
-            method: crate::method::Method::Paper,
+            method: crate::method::Method::Dense,
             tuning: crate::method::Tuning::default(),
-            nav: crate::nav::NavConfig::default(),
+            nav: crate::method::Method::Dense.nav(),
         }
     }
 }

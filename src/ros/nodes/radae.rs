@@ -178,12 +178,12 @@ pub struct RadaeNode {
 impl NodeTask for RadaeNode {
     fn new(node: &Node) -> Result<Self, NodeFailure> {
         let kind: String = node.param_or("model", "radae".to_string())?;
-        let layers: usize = node.param_or("layers", 1)?;
+        let layers: usize = node.param_or("layers", 3)?;
         let seed: u64 = node.param_or("seed", 1)?;
         let ckpt: String = node.param_or("checkpoint", String::new())?;
         let period: u64 = node.param_or("checkpoint_period", 25)?;
         let frame_rate: f64 = node.param_or("frame_rate", 10.0)?;
-        let method: String = node.param_or("method", "paper".to_string())?;
+        let method: String = node.param_or("method", "dense".to_string())?;
         let method: Method = method
             .parse()
             .map_err(|e: String| NodeFailure::Config(format!("method: {e}")))?;
