@@ -26,6 +26,35 @@ enum Command {
     Replay(ReplayArgs),
     /// Draw a node checkpoint's filters: filters_layerN.png per hidden layer.
     Filters(FiltersArgs),
+    /// Assemble the partial directories of `experiment --shard I/N` into the whole
+    /// experiment's files.
+    Merge(MergeArgs),
+}
+
+#[derive(Args, Debug)]
+struct MergeArgs {
+    /// Output directory for results.json, episodes.csv and the figures.
+    out: PathBuf,
+    /// The partial directories, one per shard (1/N ... N/N, in any order).
+    #[arg(required = true)]
+    parts: Vec<PathBuf>,
+}
+
+fn merge(a: MergeArgs) -> Result<(), String> {
+    let res = radae_nav::experiment::merge(&a.out, &a.parts)?;
+    print_warnings(&res);
+    print!("{}", radae_nav::experiment::results::table(&res));
+    println!("wrote {}", a.out.display());
+    Ok(())
+}
+
+/// The runs' warnings (a recording or a figure that failed) on stderr.
+fn print_warnings(res: &radae_nav::experiment::results::Results) {
+    for r in &res.runs {
+        for w in &r.warnings {
+            eprintln!("radae-nav: warning: {} seed {}: {w}", r.model, r.seed);
+        }
+    }
 }
 
 #[derive(Args, Debug)]
@@ -112,8 +141,9 @@ struct ReplayArgs {
     /// Hidden layers of RA-DAE and SDAE.
     #[arg(long, default_value_t = 3)]
     layers: usize,
-    /// The method the learner is built for: paper or dense (as the run's).
-    #[arg(long, default_value = "paper")]
+    /// The method the learner is built for: dense or paper (as the run's; a bag recorded
+    /// with `--method paper` replays with `--method paper`).
+    #[arg(long, default_value = "dense")]
     method: String,
     /// Seed of the learner.
     #[arg(long, default_value_t = 1)]
@@ -121,7 +151,7 @@ struct ReplayArgs {
     /// Camera topic (default: the bag's only Image topic, or the one ending in image_raw).
     #[arg(long)]
     image_topic: Option<String>,
-    /// Also write results.json and episodes.csv here.
+    /// Also write results.json, episodes.csv, the figures and classifications.png here.
     #[arg(long)]
     out: Option<PathBuf>,
 }
@@ -143,6 +173,13 @@ fn replay(a: ReplayArgs) -> Result<(), String> {
     print!("{}", report.text());
     if let Some(out) = a.out {
         radae_nav::experiment::output::write_all(&out, &report.results)
+            .and_then(|()| {
+                let title = format!("replay, {} seed {}", a.model, a.seed);
+                report.classifications.write(
+                    &out.join(radae_nav::experiment::classifications::FILE_NAME),
+                    &title,
+                )
+            })
             .map_err(|e| format!("writing {}: {e}", out.display()))?;
         println!("wrote {}", out.display());
     }
@@ -217,12 +254,16 @@ struct ExperimentArgs {
     /// tf, actions, move statuses, bumps and episode results (SEED: the first seed).
     #[arg(long, value_name = "MODEL[:SEED]")]
     record: Option<String>,
+    /// Run only the I-th of N shares of the (model, seed) runs and write a partial output
+    /// directory; `radae-nav merge OUT PART...` assembles the shards' directories.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
     /// With --record: record only the first N episodes (2.3-2.7 MB each).
     #[arg(long, value_name = "N", requires = "record")]
     record_episodes: Option<usize>,
-    /// The method: paper (Algorithm 1 and eq. 5 as published) or dense (laser labels for
-    /// every move, escape, greedy selection, tuned training). The flags below override it.
-    #[arg(long, default_value = "paper")]
+    /// The method: dense (laser labels for every move, escape, greedy selection, tuned
+    /// training) or paper (Algorithm 1 and eq. 5 as published). The flags below override it.
+    #[arg(long, default_value = "dense")]
     method: String,
     /// What labels a decision: bump (the move taken only) or laser (every move).
     #[arg(long)]
@@ -357,12 +398,28 @@ fn experiment(a: ExperimentArgs) -> Result<(), String> {
             max_layer: a.max_layer,
         },
     };
-    let res = radae_nav::experiment::run(&cfg, &a.out, !a.quiet)?;
-    for r in &res.runs {
-        for w in &r.warnings {
-            eprintln!("radae-nav: warning: {} seed {}: {w}", r.model, r.seed);
+    if let Some(shard) = &a.shard {
+        let shard: radae_nav::experiment::shard::Shard = shard.parse()?;
+        let (runs, total) = radae_nav::experiment::run_shard(&cfg, shard, &a.out, !a.quiet)?;
+        for r in &runs {
+            for w in &r.warnings {
+                eprintln!("radae-nav: warning: {} seed {}: {w}", r.model, r.seed);
+            }
         }
+        let names: Vec<String> = runs
+            .iter()
+            .map(|r| format!("{} seed {}", r.model, r.seed))
+            .collect();
+        println!(
+            "shard {shard}: {} of {total} runs ({}) in {}; assemble the shards with `radae-nav merge OUT PART...`",
+            runs.len(),
+            names.join(", "),
+            a.out.join(radae_nav::experiment::shard::PART_FILE).display()
+        );
+        return Ok(());
     }
+    let res = radae_nav::experiment::run(&cfg, &a.out, !a.quiet)?;
+    print_warnings(&res);
     if let Some((model, seed)) = cfg.recorded_run() {
         let r = cfg.record.as_ref().expect("a recorded run");
         let dir = a.out.join(r.dir_name(seed));
@@ -393,6 +450,7 @@ fn main() -> ExitCode {
         Command::Record(a) => record(a),
         Command::Replay(a) => replay(a),
         Command::Filters(a) => filters(a),
+        Command::Merge(a) => merge(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -79,6 +79,18 @@ fn short_experiment_writes_everything_and_is_deterministic() {
     ] {
         assert!(table.contains(word), "table lacks {word}:\n{table}");
     }
+    // The default is the dense method, named first; the paper's figures and the `paper`
+    // method's last measured row stand beside it.
+    assert!(
+        table.starts_with("--method dense: world indoor start 1, 60 episodes"),
+        "{table}"
+    );
+    assert!(
+        table.contains("paper (RA-DAE, MORSE simulation, start 1)")
+            && table.contains("--method paper, RA-DAE, as last measured here")
+            && table.contains("28.0 +- 21.90"),
+        "{table}"
+    );
     for f in [
         "results.json",
         "episodes.csv",
@@ -120,6 +132,13 @@ fn short_experiment_writes_everything_and_is_deterministic() {
         );
     }
     assert!(!a.join("filters_layer4.png").exists());
+    // The paper's classifications figure: 4 rows of 6 frames (L, S, R, bumped), RGB.
+    let (w, h) = rgb_png_size(&a.join("classifications.png"));
+    assert_eq!(
+        (w, h),
+        radae_nav::experiment::classifications::SIZE,
+        "classifications.png"
+    );
 
     let res = read_json(&a.join("results.json"));
     assert_eq!(res["world"], "indoor");
@@ -187,9 +206,11 @@ fn short_experiment_writes_everything_and_is_deterministic() {
         without_timings(res),
         without_timings(read_json(&b.join("results.json")))
     );
-    // The filters depend on the seed only, too.
-    for l in 1..=3 {
-        let f = format!("filters_layer{l}.png");
+    // The figures of the first seed's RA-DAE depend on the seed only, too.
+    for f in (1..=3)
+        .map(|l| format!("filters_layer{l}.png"))
+        .chain(["classifications.png".to_string()])
+    {
         assert!(
             std::fs::read(a.join(&f)).unwrap() == std::fs::read(b.join(&f)).unwrap(),
             "{f} differs between --jobs 2 and 1"
@@ -254,8 +275,18 @@ fn bad_maps_and_flags_name_the_problem() {
 #[test]
 fn loop_settings_reach_the_runs_and_results_json() {
     let dir = tempfile::tempdir().unwrap();
+    // The paper's loop (its settings are what this checks), not the default.
     let run = |name: &str, extra: &[&str]| {
-        let base = ["--models", "random", "--episodes", "100", "--seeds", "1,2"];
+        let base = [
+            "--models",
+            "random",
+            "--episodes",
+            "100",
+            "--seeds",
+            "1,2",
+            "--method",
+            "paper",
+        ];
         succeed(&dir.path().join(name), &base, extra)
     };
     let recoveries = |v: &Value| -> u64 {
@@ -338,13 +369,14 @@ fn presets_reach_results_json_and_repeat() {
         without_timings(run("dense_again", &["--method", "dense", "--jobs", "1"])),
         "a dense run repeats itself"
     );
-    let paper = run("paper", &[]);
+    assert_eq!(run("default", &[])["method"], "dense", "dense by default");
+    let paper = run("paper", &["--method", "paper"]);
     assert_eq!(paper["method"], "paper");
     assert_eq!(paper["nav"]["supervision"], "bump");
     assert!((paper["learners"][0][1]["learning_rate"].as_f64().unwrap() - 0.01).abs() < 1e-6);
     assert_eq!(
         without_timings(paper),
-        without_timings(run("paper_again", &["--jobs", "1"])),
+        without_timings(run("paper_again", &["--method", "paper", "--jobs", "1"])),
         "a paper run repeats itself"
     );
     let o = run(
@@ -439,6 +471,131 @@ fn a_filter_figure_that_cannot_be_written_is_a_warning() {
     // Only the first seed's RA-DAE draws its filters.
     assert_eq!(err.matches("no filter figure").count(), 1, "{err}");
     assert!(out.join("results.json").is_file());
+}
+
+/// Width and height of an 8-bit RGB PNG (panics if `p` is not one).
+fn rgb_png_size(p: &Path) -> (u32, u32) {
+    let file = std::fs::File::open(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    let reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    assert_eq!(
+        reader.info().color_type,
+        png::ColorType::Rgb,
+        "{}",
+        p.display()
+    );
+    (reader.info().width, reader.info().height)
+}
+
+/// episodes.csv without its timing columns (train_ms, predict_ms).
+fn csv_without_timings(p: &Path) -> String {
+    let text = std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| !matches!(header[i], "train_ms" | "predict_ms"))
+        .collect();
+    assert_eq!(keep.len(), header.len() - 2, "{header:?}");
+    std::iter::once(header.join(","))
+        .chain(lines.map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            keep.iter().map(|&i| f[i]).collect::<Vec<_>>().join(",")
+        }))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// `--shard 1/3`, `2/3`, `3/3` merged equal the experiment run in one process: results.json
+/// (timings aside), episodes.csv (timing columns aside), and every figure drawn from the
+/// runs' data or by the first seed's RA-DAE. Bad splits are refused by name.
+#[test]
+fn sharded_runs_merge_into_the_unsharded_experiment() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = ["--models", "radae,lr", "--episodes", "30", "--seeds", "5,6"];
+    let whole = dir.path().join("whole");
+    let (expected, _) = succeed(&whole, &base, &["--jobs", "2"]);
+    let mut parts = Vec::new();
+    for i in 1..=3 {
+        let part = dir.path().join(format!("part{i}"));
+        let shard = format!("{i}/3");
+        let mut args = vec!["experiment", "--quiet", "--out", part.to_str().unwrap()];
+        args.extend_from_slice(&base);
+        args.extend_from_slice(&["--jobs", "1", "--shard", &shard]);
+        let o = radae_nav(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(text.contains(&format!("shard {shard}: ")), "{text}");
+        assert!(part.join("part.yaml").is_file());
+        assert!(
+            !part.join("results.json").exists(),
+            "a part is not a result"
+        );
+        parts.push(part);
+    }
+    // 4 runs over 3 shards: shard 1 has runs 0 and 3 (radae seed 5, lr seed 6).
+    assert!(parts[0].join("classifications.png").is_file());
+    assert!(!parts[1].join("classifications.png").exists());
+    let merged = dir.path().join("merged");
+    let p: Vec<&str> = parts.iter().rev().map(|p| p.to_str().unwrap()).collect();
+    let mut args = vec!["merge", merged.to_str().unwrap()];
+    args.extend_from_slice(&p);
+    let o = radae_nav(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("--method dense"));
+    assert_eq!(
+        without_timings(read_json(&merged.join("results.json"))),
+        without_timings(expected),
+        "merged results.json"
+    );
+    assert_eq!(
+        csv_without_timings(&merged.join("episodes.csv")),
+        csv_without_timings(&whole.join("episodes.csv")),
+        "merged episodes.csv"
+    );
+    // Figures of the runs' data (time.png shows timings) and those the run drew itself.
+    for f in [
+        "collisions.png",
+        "growth.png",
+        "trajectories.png",
+        "classifications.png",
+        "filters_layer1.png",
+        "filters_layer3.png",
+    ] {
+        assert!(
+            std::fs::read(merged.join(f)).unwrap() == std::fs::read(whole.join(f)).unwrap(),
+            "{f} differs between the merged and the unsharded experiment"
+        );
+    }
+    assert!(merged.join("time.png").is_file());
+
+    // A missing, repeated or foreign shard, and a bad --shard, are refused by name.
+    let foreign = dir.path().join("foreign");
+    let mut args = vec!["experiment", "--quiet", "--out", foreign.to_str().unwrap()];
+    args.extend_from_slice(&["--models", "lr", "--episodes", "25", "--seeds", "5,6"]);
+    args.extend_from_slice(&["--shard", "3/3"]);
+    assert!(radae_nav(&args).status.success());
+    let out = dir.path().join("bad").to_str().unwrap().to_string();
+    let (a, b) = (p[2], p[1]);
+    let f = foreign.to_str().unwrap();
+    for (parts, says) in [
+        (vec![a, b], "missing shard 3/3"),
+        (vec![a, b, b], "shard 2/3 given twice"),
+        (vec![a, b, f], "another experiment"),
+        (vec![a, out.as_str()], "part.yaml"),
+    ] {
+        let mut args = vec!["merge", out.as_str()];
+        args.extend_from_slice(&parts);
+        let o = radae_nav(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{parts:?} merged");
+        assert!(err.contains(says), "{parts:?}: {err}");
+    }
+    for bad in ["0/3", "4/3", "x"] {
+        let o = radae_nav(&["experiment", "--quiet", "--shard", bad, "--out", &out]);
+        assert!(!o.status.success(), "--shard {bad}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("--shard"));
+    }
 }
 
 /// Width and height of a grey 8-bit PNG (panics if `p` is not one).

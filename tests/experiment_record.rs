@@ -63,12 +63,17 @@ fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
     require("rosbag");
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("exp");
+    // The paper's method: its bags replay bit for bit with `--method paper`, whatever the
+    // default (the dense method's replay is the test below).
+    let paper = radae_nav::method::Method::Paper;
     let cfg = ExperimentConfig {
         models: vec![Policy::Radae, Policy::Random],
         episodes: EPISODES,
         seeds: vec![2],
         jobs: 2,
         record: Some("radae".parse().unwrap()),
+        method: paper,
+        nav: paper.nav(),
         ..Default::default()
     };
     let res = radae_nav::experiment::run(&cfg, &out, false).unwrap();
@@ -87,6 +92,7 @@ fn a_recorded_run_reads_back_and_replays_to_the_same_probabilities() {
         model: Policy::Radae,
         layers: 3,
         seed: 2,
+        method: paper,
         ..Default::default()
     };
     let rep = replay(&bag, &opts).unwrap();

@@ -4,11 +4,13 @@
 //! [`run`] ([`pipeline`]) is what `radae-nav experiment` does: load and check the world, run every model
 //! for every seed ([`runner::run_all`]), summarise ([`results::summarize`]) and write
 //! results.json, episodes.csv, collisions.png, growth.png, time.png and trajectories.png
-//! ([`output`]), and the first seed's RA-DAE filters, filters_layerN.png (written by its
-//! run, [`runner::RunSpec::filters`]); with
-//! `--record`, one run's rosbag2 MCAP bag ([`recording`]). [`replay`] runs a learner on a
-//! recorded run.
+//! ([`output`]), and the first seed's RA-DAE filters, filters_layerN.png, and
+//! classifications.png ([`classifications`]), both written by its run
+//! ([`runner::RunSpec::figures`]); with
+//! `--record`, one run's rosbag2 MCAP bag ([`recording`]). [`run_shard`] and [`merge`]
+//! split the runs over processes ([`shard`]). [`replay`] runs a learner on a recorded run.
 
+pub mod classifications;
 pub mod config;
 pub mod driver;
 pub mod models;
@@ -20,5 +22,6 @@ pub mod recording;
 pub mod replay;
 pub mod results;
 pub mod runner;
+pub mod shard;
 
-pub use pipeline::run;
+pub use pipeline::{merge, run, run_shard};

@@ -36,7 +36,7 @@ static FONT: Once = Once::new();
 
 /// plotters' ab_glyph backend needs a font registered once; DejaVu Sans ships in a crate,
 /// so no system font library is needed.
-fn register_font() {
+pub(crate) fn register_font() {
     FONT.call_once(|| {
         let _ = plotters::style::register_font(
             "sans-serif",

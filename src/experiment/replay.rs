@@ -13,6 +13,7 @@
 //! [`Learner`] as everywhere) then predicts, is told the move that was actually taken, and is
 //! trained on its outcome; its probabilities weight L_W.
 
+use super::classifications::{Classifications, Frame};
 use super::config::Policy;
 use super::results::{summarize, EpisodeRow, Results, RunResult};
 use crate::action::{Action, NUM_ACTIONS};
@@ -97,6 +98,9 @@ pub struct ReplayReport {
     pub counts: (u64, u64, u64),
     /// Why reading stopped early (a truncated bag), if it did.
     pub warning: Option<String>,
+    /// The frames of classifications.png: the replayed learner's probabilities on the
+    /// decisions of the last episodes ([`super::classifications`]).
+    pub classifications: Classifications,
 }
 
 impl ReplayReport {
@@ -402,7 +406,8 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayReport, String>
     let mut run = RunResult::empty(opts.model, opts.layers, opts.seed);
     let wall = Instant::now();
     let (mut bumps, mut p_replay, mut p_recorded) = (vec![], vec![], vec![]);
-    for e in &episodes {
+    let mut classified = Classifications::new(episodes.len(), opts.seed);
+    for (i, e) in episodes.iter().enumerate() {
         let t1 = Instant::now();
         nav.next_decision(
             Some(learner.as_ref()),
@@ -438,6 +443,15 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayReport, String>
             free_moves: None,
         });
         run.layer_sizes.push(sizes);
+        if let Some(image) = e.images.last().filter(|_| classified.wants(i)) {
+            classified.offer(Frame {
+                episode: i,
+                action: e.action,
+                probs: rec.probs,
+                bumped: e.bumped,
+                image: image.clone(),
+            });
+        }
     }
     let w = windows(&bumps, &p_replay, WINDOW);
     run.l_nw_windows = w.iter().map(|x| x.l_nw).collect();
@@ -466,6 +480,7 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayReport, String>
         recorded_l_w_windows,
         counts,
         warning,
+        classifications: classified,
     })
 }
 

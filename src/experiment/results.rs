@@ -212,7 +212,7 @@ pub struct Results {
     #[serde(default)]
     pub nav: crate::nav::NavConfig,
     /// The method ([`crate::method`]): `paper` or `dense`.
-    #[serde(default)]
+    #[serde(default = "crate::method::Method::paper")]
     pub method: crate::method::Method,
     /// Training settings given on the command line over the method's.
     #[serde(default)]
@@ -361,18 +361,125 @@ pub fn paper_row(layers: usize, start: usize) -> Option<(f64, f64, f64, f64, f64
     }
 }
 
-/// The printed table: like the paper's Table 1, with the paper's RA-DAE figures beside.
+/// RA-DAE under `--method paper` as last measured on this project's 2-core machine, for
+/// the table of a run of either method: 5 seeds (1-5) x 500 episodes, `radae-nav
+/// experiment --method paper --world W [--layers 1] [--start 2]` (README, Results,
+/// "`--method paper`", where every column is explained). Re-measure and update both
+/// together.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeasuredRow {
+    /// World.
+    pub world: &'static str,
+    /// Start location (1-based).
+    pub start: usize,
+    /// Hidden layers.
+    pub layers: usize,
+    /// L_NW over the last 250 episodes' windows: mean, std (%).
+    pub l_nw: (f64, f64),
+    /// L_W over the same windows: mean, std (%).
+    pub l_w: (f64, f64),
+    /// L_NW over episodes 100-250 (%).
+    pub l_nw_100_250: f64,
+    /// Median training ms per episode.
+    pub train_ms: f64,
+    /// Distinct 1 m cells visited in a run's second half (mean over seeds).
+    pub cells: f64,
+    /// The heads' mean probe AUC at the end.
+    pub auc: f64,
+    /// % of the last 250 episodes that bumped with no move free.
+    pub trapped: f64,
+}
+
+/// The measured `paper` rows of RA-DAE ([`MeasuredRow`]; README, Results).
+pub const PAPER_METHOD_MEASURED: [MeasuredRow; 6] = [
+    MeasuredRow {
+        world: "indoor",
+        start: 1,
+        layers: 3,
+        l_nw: (28.0, 21.9),
+        l_w: (11.2, 8.9),
+        l_nw_100_250: 31.3,
+        train_ms: 35.9,
+        cells: 48.4,
+        auc: 0.57,
+        trapped: 15.3,
+    },
+    MeasuredRow {
+        world: "indoor",
+        start: 1,
+        layers: 1,
+        l_nw: (38.3, 13.4),
+        l_w: (16.1, 7.6),
+        l_nw_100_250: 43.7,
+        train_ms: 26.5,
+        cells: 64.0,
+        auc: 0.56,
+        trapped: 16.6,
+    },
+    MeasuredRow {
+        world: "indoor",
+        start: 2,
+        layers: 3,
+        l_nw: (21.4, 16.5),
+        l_w: (5.7, 8.6),
+        l_nw_100_250: 30.5,
+        train_ms: 22.3,
+        cells: 35.8,
+        auc: 0.55,
+        trapped: 15.1,
+    },
+    MeasuredRow {
+        world: "indoor",
+        start: 2,
+        layers: 1,
+        l_nw: (31.8, 12.9),
+        l_w: (12.5, 8.8),
+        l_nw_100_250: 32.4,
+        train_ms: 32.1,
+        cells: 46.4,
+        auc: 0.54,
+        trapped: 20.6,
+    },
+    MeasuredRow {
+        world: "office",
+        start: 1,
+        layers: 3,
+        l_nw: (30.4, 8.0),
+        l_w: (4.0, 4.9),
+        l_nw_100_250: 31.6,
+        train_ms: 20.5,
+        cells: 22.6,
+        auc: 0.78,
+        trapped: 26.3,
+    },
+    MeasuredRow {
+        world: "outdoor",
+        start: 1,
+        layers: 3,
+        l_nw: (12.6, 19.4),
+        l_w: (4.9, 7.1),
+        l_nw_100_250: 12.1,
+        train_ms: 23.5,
+        cells: 29.2,
+        auc: 0.55,
+        trapped: 5.0,
+    },
+];
+
+/// The printed table: like the paper's Table 1, with the paper's RA-DAE figures beside and
+/// RA-DAE's last measured `--method paper` row ([`PAPER_METHOD_MEASURED`]).
 pub fn table(res: &Results) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "world {} start {}, {} episodes; L_NW and L_W: mean +- std over the windows of the last 250 episodes",
-        res.world, res.start, res.episodes
+        "--method {}: world {} start {}, {} episodes; L_NW and L_W: mean +- std over the windows of the last 250 episodes",
+        res.method, res.world, res.start, res.episodes
     );
     write_settings(&mut s, res);
     write_rows(&mut s, res);
     write_notes(&mut s, res);
     write_paper_rows(&mut s, res);
+    write_measured_paper_method(&mut s, res);
     s
 }
 
@@ -534,6 +641,29 @@ fn write_paper_rows(s: &mut String, res: &Results) {
                 "paper", layers, "", a, b, c, d, "", t * 1000.0, ""
             );
         }
+    }
+}
+
+/// RA-DAE's last measured `--method paper` rows for this world and start, if measured.
+fn write_measured_paper_method(s: &mut String, res: &Results) {
+    let rows: Vec<&MeasuredRow> = PAPER_METHOD_MEASURED
+        .iter()
+        .filter(|m| m.world == res.world && m.start == res.start)
+        .collect();
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "--method paper, RA-DAE, as last measured here (5 seeds x 500 episodes; README, Results):"
+    );
+    for m in rows {
+        let _ = writeln!(
+            s,
+            "{:<8} {:>6} {:>4} {:>7.1} +- {:>5.2} {:>7.2} +- {:>5.2} {:>12.1} {:>11.2} {:>10} {:>8} {:>6.1} {:>5.2} {:>7.1}",
+            "radae", m.layers, 5, m.l_nw.0, m.l_nw.1, m.l_w.0, m.l_w.1, m.l_nw_100_250,
+            m.train_ms, "", 0, m.cells, m.auc, m.trapped
+        );
     }
 }
 

@@ -1,6 +1,7 @@
 //! One run: a policy navigating a world for N episodes (Algorithm 1), and the experiment:
 //! every model and seed, on worker threads, with progress, results and figures.
 
+use super::classifications::{self, Classifications, Frame};
 use super::config::{ExperimentConfig, Policy};
 use super::driver::{MoveOutcome, SimDriver};
 use super::probe::{self, ProbeSet};
@@ -54,10 +55,11 @@ pub struct RunSpec {
     pub probe_every: usize,
     /// Record this run as an MCAP bag ([`super::recording`]).
     pub record: Option<RecordTarget>,
-    /// Draw the learner's filters into this directory at the end of the run
-    /// (`filters_layerN.png`, [`crate::learn::visualize::write_filters`]); the experiment
-    /// sets it for the first seed's RA-DAE.
-    pub filters: Option<PathBuf>,
+    /// Draw this run's own figures into this directory at the end of the run: the
+    /// learner's filters (`filters_layerN.png`, [`crate::learn::visualize::write_filters`])
+    /// and classifications.png ([`super::classifications`]); the experiment sets it for the
+    /// first seed's RA-DAE.
+    pub figures: Option<PathBuf>,
 }
 
 /// Where a run's bag goes and how many of its episodes it holds.
@@ -137,6 +139,9 @@ struct Decided {
     t1: Instant,
     /// The laser's labels at the decision pose.
     corridor: Option<CorridorLabels>,
+    /// The newest image the choice was made from, when classifications.png samples this
+    /// episode.
+    image: Option<Observation>,
 }
 
 /// A run in progress: the robot in the simulator behind its safety layer, the navigation
@@ -154,6 +159,8 @@ struct Run<'a> {
     /// Per episode: whether it bumped, and the bump's weight in L_W.
     bumps: Vec<bool>,
     p_taken: Vec<f32>,
+    /// The frames of classifications.png, for a run that draws its figures.
+    classified: Option<Classifications>,
 }
 
 impl<'a> Run<'a> {
@@ -186,6 +193,7 @@ impl<'a> Run<'a> {
         )?;
         let nav_cfg = spec.nav.validate().map_err(|e| e.to_string())?;
         let nav = Navigator::new(nav_cfg, spec.seed ^ 0x5EED_0001);
+        let learner_runs = learner.is_some();
         Ok(Run {
             spec,
             drv,
@@ -197,6 +205,11 @@ impl<'a> Run<'a> {
             res,
             bumps: Vec::with_capacity(spec.episodes),
             p_taken: Vec::with_capacity(spec.episodes),
+            classified: spec
+                .figures
+                .as_ref()
+                .filter(|_| learner_runs)
+                .map(|_| Classifications::new(spec.episodes, spec.seed)),
         })
     }
 
@@ -209,7 +222,7 @@ impl<'a> Run<'a> {
         if self.bag.is_none() {
             self.drv.keep_ticks(false);
         }
-        let decided = self.decide(images);
+        let decided = self.decide(i, images);
         let first = self.ep.navigator().pending().map(|d| d.rule) == Some(SelectionRule::First);
         // The oracle overrides eq. 5's draw, but not Algorithm 1's first move (S).
         let free = &decided.free;
@@ -257,13 +270,23 @@ impl<'a> Run<'a> {
             self.res.laser_agreed += (laser != rec.bumped) as usize;
         }
         let free_moves = decided.free.len() as u8;
+        if let (Some(c), Some(image)) = (self.classified.as_mut(), decided.image) {
+            c.offer(Frame {
+                episode: rec.index,
+                action: rec.action,
+                probs: rec.probs,
+                bumped: rec.bumped,
+                image,
+            });
+        }
         self.tally(&rec, &out, free_moves, train_ms, predict_ms);
         images
     }
 
     /// Decides from the images at the current pose (eq. 5; S on the first episode), or
     /// escapes (a turn, not an episode) and decides again at the new heading.
-    fn decide(&mut self, mut images: Vec<Observation>) -> Decided {
+    fn decide(&mut self, i: usize, mut images: Vec<Observation>) -> Decided {
+        let sampled = self.classified.as_ref().is_some_and(|c| c.wants(i));
         loop {
             // Ground truth at the decision pose, for every policy: the oracle's choice, and
             // the `trapped` figure (bumps with no free move are no policy's fault). Not timed.
@@ -276,9 +299,16 @@ impl<'a> Run<'a> {
             if let Some(c) = &corridor {
                 self.ep.on_labels(c.labels());
             }
+            // A copy (7424 bytes) only for the episodes the figure samples.
+            let image = images.last().filter(|_| sampled).cloned();
             let t1 = Instant::now();
             let Choice::Escape(angle) = self.ep.decide(self.learner.as_deref(), images) else {
-                return Decided { free, t1, corridor };
+                return Decided {
+                    free,
+                    t1,
+                    corridor,
+                    image,
+                };
             };
             record(&mut self.bag, &mut self.res.warnings, |b| {
                 b.ticks(&self.drv.take_ticks())?;
@@ -386,10 +416,16 @@ impl<'a> Run<'a> {
         // After wall_s: the figure is output, not the run's cost. A failure loses the figure
         // only.
         let net = self.learner.as_ref().and_then(|l| l.network());
-        if let (Some(dir), Some(net)) = (&self.spec.filters, net) {
+        if let (Some(dir), Some(net)) = (&self.spec.figures, net) {
             let opts = crate::learn::visualize::FilterOptions::default();
             if let Err(e) = crate::learn::visualize::write_filters(net, dir, &opts) {
                 res.warnings.push(format!("no filter figure: {e}"));
+            }
+        }
+        if let (Some(dir), Some(c)) = (&self.spec.figures, &self.classified) {
+            let title = format!("{} seed {}", self.spec.model, self.spec.seed);
+            if let Err(e) = c.write(&dir.join(classifications::FILE_NAME), &title) {
+                res.warnings.push(format!("no classifications figure: {e}"));
             }
         }
         self.res
@@ -459,7 +495,7 @@ pub fn specs(
                     }
                     _ => None,
                 },
-                filters: out
+                figures: out
                     .filter(|_| model == Policy::Radae && Some(&seed) == cfg.seeds.first())
                     .map(Path::to_path_buf),
             });
@@ -480,11 +516,29 @@ pub fn run_all(
     out: Option<&Path>,
     show_progress: bool,
 ) -> Result<Vec<RunResult>, String> {
+    run_share(cfg, world, out, show_progress, None)
+}
+
+/// [`run_all`] for the runs of `shard` only (all with `None`), in the order of [`specs`].
+/// A run's results depend on its spec alone, so a shard's runs are those of the whole
+/// experiment ([`super::shard`]).
+pub fn run_share(
+    cfg: &ExperimentConfig,
+    world: &World,
+    out: Option<&Path>,
+    show_progress: bool,
+    shard: Option<super::shard::Shard>,
+) -> Result<Vec<RunResult>, String> {
     use indicatif::{ProgressBar, ProgressStyle};
     use std::sync::atomic::{AtomicUsize, Ordering};
     use std::sync::Mutex;
 
-    let specs = specs(cfg, world, out)?;
+    let specs: Vec<RunSpec> = specs(cfg, world, out)?
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| shard.is_none_or(|s| s.owns(*i)))
+        .map(|(_, spec)| spec)
+        .collect();
     let total = (specs.len() * cfg.episodes) as u64;
     let bar = if show_progress {
         ProgressBar::new(total)
