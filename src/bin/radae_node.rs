@@ -10,8 +10,8 @@
 //! (radae_nav/NavAction), `radae/status` (radae_nav/NetworkStatus, latched),
 //! `radae/episode` (radae_nav/EpisodeResult), `/diagnostics` (dropped input).
 //!
-//! Parameters: `method` (paper | dense: [`radae_nav::method`]), `model` (radae | sdae |
-//! lr), `layers` (1 or 3), `seed`, `checkpoint` (file; empty: none), `checkpoint_period`
+//! Parameters: `method` (dense, the default, | paper: [`radae_nav::method`]), `model`
+//! (radae | sdae | lr), `layers` (1 or 3; 3), `seed`, `checkpoint` (file; empty: none), `checkpoint_period`
 //! (episodes), `frame_rate` (Hz of the frames kept; 10), `paused` (true holds the robot),
 //! and the fields of [`radae_nav::nav::NavConfig`] over the method's (`batch_size`,
 //! `trap_bumps`, `selection.mu1`, `selection.mu2`, `selection_mode` eq5 | greedy,

@@ -88,8 +88,10 @@ impl Classifications {
     /// Offers one decision: kept with probability PER_ROW / (decisions of its row so far),
     /// replacing a kept one at random (reservoir sampling), so every decision of a row in
     /// the sampled episodes is equally likely to be drawn.
+    /// A decision without probabilities (Algorithm 1's first move, S) classifies nothing
+    /// and is not offered.
     pub fn offer(&mut self, frame: Frame) {
-        if !self.wants(frame.episode) {
+        if !self.wants(frame.episode) || frame.probs.iter().any(|p| !p.is_finite()) {
             return;
         }
         let row = frame.row();
@@ -254,7 +256,7 @@ mod tests {
         Frame {
             episode,
             action,
-            probs: [0.1, 0.8, f32::NAN],
+            probs: [0.1, 0.8, 0.3],
             bumped,
             image: Observation::from_pixels(
                 (0..crate::preprocess::INPUT_DIM)
@@ -307,6 +309,12 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut c = Classifications::new(30, 2);
         c.offer(frame(10, Action::Left, false));
+        // The first move has no probabilities: not a classification.
+        c.offer(Frame {
+            probs: [f32::NAN; 3],
+            ..frame(0, Action::Straight, false)
+        });
+        assert_eq!(c.seen(), [1, 0, 0, 0]);
         c.offer(frame(11, Action::Right, true));
         let p = dir.path().join(FILE_NAME);
         c.write(&p, "radae seed 2").unwrap();
