@@ -84,7 +84,7 @@ impl RadaeParams {
     pub fn for_method(method: Method) -> Self {
         RadaeParams {
             model: ModelKind::Radae,
-            layers: 1,
+            layers: 3,
             seed: 1,
             checkpoint: String::new(),
             checkpoint_period: 25,
