@@ -1,8 +1,9 @@
 //! `radae-nav`: the command-line entry point.
 
 use clap::{Args, Parser, Subcommand};
+use radae_nav::experiment::config::Policy;
 use radae_nav::experiment::config::{parse_models, ExperimentConfig};
-use radae_nav::method::{Method, Tuning};
+use radae_nav::method::{Method, NavOverrides, Tuning};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -136,15 +137,15 @@ struct ReplayArgs {
     /// A ROS 1 bag file, a rosbag2 bag directory (MCAP), or an .mcap file.
     bag: PathBuf,
     /// The learner: radae, sdae or lr.
-    #[arg(long, default_value = "radae")]
-    model: String,
+    #[arg(long, value_enum, default_value_t = Policy::Radae)]
+    model: Policy,
     /// Hidden layers of RA-DAE and SDAE.
     #[arg(long, default_value_t = 3)]
     layers: usize,
     /// The method the learner is built for: dense or paper (as the run's; a bag recorded
     /// with `--method paper` replays with `--method paper`).
-    #[arg(long, default_value = "dense")]
-    method: String,
+    #[arg(long, value_enum, default_value_t = Method::Dense)]
+    method: Method,
     /// Seed of the learner.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -157,16 +158,12 @@ struct ReplayArgs {
 }
 
 fn replay(a: ReplayArgs) -> Result<(), String> {
-    let model = a
-        .model
-        .parse()
-        .map_err(|e: radae_nav::experiment::config::ExperimentConfigError| e.to_string())?;
     let opts = radae_nav::experiment::replay::ReplayOptions {
-        model,
+        model: a.model,
         layers: a.layers,
         seed: a.seed,
         image_topic: a.image_topic,
-        method: a.method.parse()?,
+        method: a.method,
         tuning: Default::default(),
     };
     let report = radae_nav::experiment::replay::replay(&a.bag, &opts)?;
@@ -286,94 +283,19 @@ struct ExperimentArgs {
     record_episodes: Option<usize>,
     /// The method: dense (laser labels for every move, escape, greedy selection, tuned
     /// training) or paper (Algorithm 1 and eq. 5 as published). The flags below override it.
-    #[arg(long, default_value = "dense")]
-    method: String,
-    /// What labels a decision: bump (the move taken only) or laser (every move).
-    #[arg(long)]
-    supervision: Option<String>,
-    /// Escape with half a turn when no head is above mu1 (true/false).
-    #[arg(long)]
-    escape: Option<bool>,
-    /// Selection among the candidates: eq5 or greedy.
-    #[arg(long)]
-    selection: Option<String>,
-    /// SGD learning rate of every learner.
-    #[arg(long)]
-    learning_rate: Option<f32>,
-    /// Weight of L_gen (a sum over the pixels) in the combined objective.
-    #[arg(long)]
-    lambda: Option<f32>,
-    /// Layer-wise denoising steps per new batch.
-    #[arg(long)]
-    denoise_steps: Option<usize>,
-    /// V2 of eq. 4: RA-DAE's layers past V2 x their initial size are penalised.
-    #[arg(long)]
-    v2: Option<f64>,
-    /// RA-DAE's controller: reward lost per unit of nu an action adds (Merge earns it back;
-    /// 0 in the paper).
-    #[arg(long)]
-    size_cost: Option<f64>,
-    /// Combined-objective steps on each new batch.
-    #[arg(long)]
-    iterations: Option<usize>,
-    /// Batches of the pool each Pool step (and SDAE's step) trains on.
-    #[arg(long)]
-    pool_batches: Option<usize>,
-    /// The pool Pool samples: ft (B_ft, eq. 6) or r (B_r, every recent batch).
-    #[arg(long)]
-    pool_source: Option<String>,
-    /// Batches of fine-tuning after Increment or Merge.
-    #[arg(long)]
-    finetune_batches: Option<usize>,
-    /// Replay steps per episode on minibatches of single images drawn from B_r (0 in the
-    /// paper).
-    #[arg(long)]
-    replay_steps: Option<usize>,
-    /// Learning rate of the replay steps (default: the learning rate).
-    #[arg(long)]
-    replay_rate: Option<f32>,
-    /// Images per replay minibatch (default 32).
-    #[arg(long)]
-    replay_images: Option<usize>,
-    /// Factor on RA-DAE's and SDAE's initial hidden-layer sizes (4: RA-DAE starts at
-    /// 256/192/128, SDAE's size; 1 in both methods).
-    #[arg(long)]
-    hidden_scale: Option<f32>,
-    /// RA-DAE's cap on a layer's size, which Increment does not pass (default 160).
-    #[arg(long)]
-    max_layer: Option<usize>,
-    /// Bumps in a row after which the robot turns 180 degrees in place before deciding
-    /// again (not in the paper; 0: never, retry for ever as Algorithm 1 would). Default 3.
-    #[arg(long)]
-    trap_bumps: Option<usize>,
-    /// Eq. 5's mu1: moves with p_k above it are candidates (default 0.45).
-    #[arg(long)]
-    mu1: Option<f32>,
-    /// Eq. 5's mu2: above it every candidate counts as sure, and one is drawn at random
-    /// (default 0.95).
-    #[arg(long)]
-    mu2: Option<f32>,
-}
-
-/// The method's loop with the command line's single settings on top.
-fn nav_config(a: &ExperimentArgs, method: Method) -> Result<radae_nav::nav::NavConfig, String> {
-    let mut nav = method.nav();
-    if let Some(s) = &a.supervision {
-        nav.supervision = s.parse()?;
-    }
-    if let Some(s) = &a.selection {
-        nav.selection_mode = s.parse()?;
-    }
-    nav.escape = a.escape.unwrap_or(nav.escape);
-    nav.trap_bumps = a.trap_bumps.unwrap_or(nav.trap_bumps);
-    nav.selection.mu1 = a.mu1.unwrap_or(nav.selection.mu1);
-    nav.selection.mu2 = a.mu2.unwrap_or(nav.selection.mu2);
-    Ok(nav)
+    #[arg(long, value_enum, default_value_t = Method::Dense)]
+    method: Method,
+    /// The navigation loop's single settings.
+    #[command(flatten)]
+    nav: NavOverrides,
+    /// The learners' single training settings.
+    #[command(flatten)]
+    tuning: Tuning,
 }
 
 fn experiment(a: ExperimentArgs) -> Result<(), String> {
-    let method: Method = a.method.parse()?;
-    let nav = nav_config(&a, method)?;
+    let method = a.method;
+    let nav = a.nav.apply(method);
     let record = match &a.record {
         Some(r) => {
             let mut r: radae_nav::experiment::config::RecordRun =
@@ -399,27 +321,7 @@ fn experiment(a: ExperimentArgs) -> Result<(), String> {
         record,
         nav,
         method,
-        tuning: Tuning {
-            learning_rate: a.learning_rate,
-            lambda: a.lambda,
-            denoise_steps: a.denoise_steps,
-            v2: a.v2,
-            size_cost: a.size_cost,
-            iterations: a.iterations,
-            pool_batches: a.pool_batches,
-            pool_source: a
-                .pool_source
-                .as_deref()
-                .map(str::parse)
-                .transpose()
-                .map_err(|e| format!("--pool-source: {e}"))?,
-            finetune_batches: a.finetune_batches,
-            replay_steps: a.replay_steps,
-            replay_rate: a.replay_rate,
-            replay_images: a.replay_images,
-            hidden_scale: a.hidden_scale,
-            max_layer: a.max_layer,
-        },
+        tuning: a.tuning,
     };
     if let Some(shard) = &a.shard {
         let shard: radae_nav::experiment::shard::Shard = shard.parse()?;

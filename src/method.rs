@@ -154,40 +154,83 @@ impl FromStr for Method {
     }
 }
 
-/// Training settings that override a model's paper settings where given.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+/// Training settings that override a model's paper settings where given; also the
+/// experiment's command-line flags (`--learning-rate`, ...), flattened into its arguments.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, clap::Args)]
 #[serde(default)]
 pub struct Tuning {
     /// SGD learning rate.
+    #[arg(long, help = "SGD learning rate of every learner")]
     pub learning_rate: Option<f32>,
     /// Weight of L_gen in the combined objective.
+    #[arg(
+        long,
+        help = "Weight of L_gen (a sum over the pixels) in the combined objective"
+    )]
     pub lambda: Option<f32>,
     /// Layer-wise denoising steps per new batch ([`LearnerConfig::denoise_steps`]).
+    #[arg(long, help = "Layer-wise denoising steps per new batch")]
     pub denoise_steps: Option<usize>,
     /// V2 of eq. 4's size penalty (RA-DAE's controller).
+    #[arg(
+        long,
+        help = "V2 of eq. 4: RA-DAE's layers past V2 x their initial size are penalised"
+    )]
     pub v2: Option<f64>,
     /// The controller's cost of size per unit of nu ([`crate::learn::controller::ControllerConfig::size_cost`]).
+    #[arg(
+        long,
+        help = "RA-DAE's controller: reward lost per unit of nu an action adds (Merge earns it back; 0 in the paper)"
+    )]
     pub size_cost: Option<f64>,
     /// Combined steps on each new batch ([`LearnerConfig::iterations`]).
+    #[arg(long, help = "Combined-objective steps on each new batch")]
     pub iterations: Option<usize>,
     /// Batches one Pool step trains on ([`LearnerConfig::pool_batches`]).
+    #[arg(
+        long,
+        help = "Batches of the pool each Pool step (and SDAE's step) trains on"
+    )]
     pub pool_batches: Option<usize>,
     /// The pool Pool samples ([`LearnerConfig::pool_source`]).
+    #[arg(
+        long,
+        value_enum,
+        help = "The pool Pool samples: ft (B_ft, eq. 6) or r (B_r, every recent batch)"
+    )]
     pub pool_source: Option<PoolSource>,
     /// Batches of fine-tuning after Increment or Merge ([`LearnerConfig::finetune_batches`]).
+    #[arg(long, help = "Batches of fine-tuning after Increment or Merge")]
     pub finetune_batches: Option<usize>,
     /// Replay steps per episode ([`LearnerConfig::replay_steps`]).
+    #[arg(
+        long,
+        help = "Replay steps per episode on minibatches of single images drawn from B_r (0 in the paper)"
+    )]
     pub replay_steps: Option<usize>,
     /// Learning rate of the replay steps ([`LearnerConfig::replay_rate`]).
+    #[arg(
+        long,
+        help = "Learning rate of the replay steps (default: the learning rate)"
+    )]
     pub replay_rate: Option<f32>,
     /// Images per replay minibatch ([`LearnerConfig::replay_images`]).
+    #[arg(long, help = "Images per replay minibatch (default 32)")]
     pub replay_images: Option<usize>,
     /// Factor on the model's initial hidden-layer sizes ([`LearnerConfig::hidden`]; RA-DAE
     /// and SDAE), rounded; a layer left with no neuron is refused by validation. 4 gives
     /// RA-DAE 256/192/128, about SDAE's size.
+    #[arg(
+        long,
+        help = "Factor on RA-DAE's and SDAE's initial hidden-layer sizes (4: RA-DAE starts at 256/192/128, SDAE's size; 1 in both methods)"
+    )]
     pub hidden_scale: Option<f32>,
     /// RA-DAE's cap on a layer's size, which Increment does not pass
     /// ([`LearnerConfig::max_layer`]; 160).
+    #[arg(
+        long,
+        help = "RA-DAE's cap on a layer's size, which Increment does not pass (default 160)"
+    )]
     pub max_layer: Option<usize>,
 }
 
@@ -316,5 +359,64 @@ mod tests {
         assert!(p.validate().is_err());
         assert_eq!("dense".parse(), Ok(Method::Dense));
         assert!("best".parse::<Method>().is_err());
+    }
+}
+
+/// Single settings of the navigation loop over a method's ([`Method::nav`]), where given:
+/// the experiment's command-line flags (`--supervision`, `--mu1`, ...), flattened into its
+/// arguments, so the flags and the loop's fields are one list.
+#[derive(Debug, Clone, Copy, PartialEq, Default, clap::Args)]
+pub struct NavOverrides {
+    /// What labels a decision ([`NavConfig::supervision`]).
+    #[arg(
+        long,
+        value_enum,
+        help = "What labels a decision: bump (the move taken only) or laser (every move)"
+    )]
+    pub supervision: Option<Supervision>,
+    /// The escape when no head is above mu1 ([`NavConfig::escape`]).
+    #[arg(
+        long,
+        help = "Escape with half a turn when no head is above mu1 (true/false)"
+    )]
+    pub escape: Option<bool>,
+    /// Selection among the candidates ([`NavConfig::selection_mode`]).
+    #[arg(
+        long = "selection",
+        value_enum,
+        help = "Selection among the candidates: eq5 or greedy"
+    )]
+    pub selection_mode: Option<SelectionMode>,
+    /// Bumps in a row before the recovery turn ([`NavConfig::trap_bumps`]).
+    #[arg(
+        long,
+        help = "Bumps in a row after which the robot turns 180 degrees in place before deciding again (not in the paper; 0: never, retry for ever as Algorithm 1 would). Default 3"
+    )]
+    pub trap_bumps: Option<usize>,
+    /// Eq. 5's mu1.
+    #[arg(
+        long,
+        help = "Eq. 5's mu1: moves with p_k above it are candidates (default 0.45)"
+    )]
+    pub mu1: Option<f32>,
+    /// Eq. 5's mu2.
+    #[arg(
+        long,
+        help = "Eq. 5's mu2: above it every candidate counts as sure, and one is drawn at random (default 0.95)"
+    )]
+    pub mu2: Option<f32>,
+}
+
+impl NavOverrides {
+    /// `method`'s loop with the given settings on top.
+    pub fn apply(&self, method: Method) -> NavConfig {
+        let mut nav = method.nav();
+        nav.supervision = self.supervision.unwrap_or(nav.supervision);
+        nav.selection_mode = self.selection_mode.unwrap_or(nav.selection_mode);
+        nav.escape = self.escape.unwrap_or(nav.escape);
+        nav.trap_bumps = self.trap_bumps.unwrap_or(nav.trap_bumps);
+        nav.selection.mu1 = self.mu1.unwrap_or(nav.selection.mu1);
+        nav.selection.mu2 = self.mu2.unwrap_or(nav.selection.mu2);
+        nav
     }
 }

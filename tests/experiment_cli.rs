@@ -243,13 +243,22 @@ fn bad_maps_and_flags_name_the_problem() {
         (vec!["--seeds", "1,x"], "seeds"),
         (vec!["--start", "9"], "start"),
         (vec!["--mu1", "0.9", "--mu2", "0.5"], "navigation settings"),
-        (vec!["--method", "best"], "unknown method \"best\""),
-        (vec!["--selection", "max"], "unknown selection \"max\""),
-        (vec!["--supervision", "gps"], "unknown supervision \"gps\""),
+        (
+            vec!["--method", "best"],
+            "invalid value 'best' for '--method",
+        ),
+        (
+            vec!["--selection", "max"],
+            "invalid value 'max' for '--selection",
+        ),
+        (
+            vec!["--supervision", "gps"],
+            "invalid value 'gps' for '--supervision",
+        ),
         (vec!["--learning-rate=-1"], "learning_rate"),
         (
             vec!["--pool-source", "b_x"],
-            "--pool-source: unknown pool \"b_x\"",
+            "invalid value 'b_x' for '--pool-source",
         ),
         (vec!["--iterations", "0"], "iterations"),
         (vec!["--no-such-flag"], "--no-such-flag"),

@@ -7,7 +7,7 @@ use std::str::FromStr;
 use thiserror::Error;
 
 /// What drives the robot in one run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
 pub enum Policy {
     /// RA-DAE (section 4).
     Radae,
