@@ -9,10 +9,19 @@
 
 use serde::de::DeserializeOwned;
 use serde_json::Value;
+use std::cell::Cell;
+use std::collections::HashSet;
 use std::marker::PhantomData;
 use std::panic::Location;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
+
+thread_local! {
+    /// True while this thread runs [`LiveRegistry::declaring`]: the node setting its own
+    /// parameters. Per thread, so that a `ros2 param set` answered meanwhile on the
+    /// services' thread is still checked.
+    static DECLARING: Cell<bool> = const { Cell::new(false) };
+}
 
 /// Whether a whole group's value is acceptable.
 pub(crate) type Check = Arc<dyn Fn(&Value) -> Result<(), String> + Send + Sync>;
@@ -87,8 +96,9 @@ struct Entry {
 pub(crate) struct LiveRegistry {
     /// False while the node is created (its start-up parameters are checked by the node).
     serving: AtomicBool,
-    /// True while the node declares its settings (values it set itself, not a request).
-    declaring: AtomicBool,
+    /// The parameters the node declared (besides the live ones): a set of any other name
+    /// is answered "not declared", as rclcpp does.
+    declared: Mutex<HashSet<String>>,
     entries: Mutex<Vec<Entry>>,
 }
 
@@ -111,12 +121,22 @@ impl LiveRegistry {
         })
     }
 
-    /// Runs `f` (the node setting its own parameters) with every value accepted.
-    pub(crate) fn declaring<R>(&self, f: impl FnOnce() -> R) -> R {
-        self.declaring.store(true, Ordering::SeqCst);
+    /// Runs `f` (the node setting its own parameter `name`) with every value accepted on
+    /// this thread only, and records `name` as declared.
+    pub(crate) fn declaring<R>(&self, name: &str, f: impl FnOnce() -> R) -> R {
+        self.mark_declared(name);
+        DECLARING.with(|d| d.set(true));
         let r = f();
-        self.declaring.store(false, Ordering::SeqCst);
+        DECLARING.with(|d| d.set(false));
         r
+    }
+
+    /// Records `name` as a parameter of the node (read-only unless a live group has it).
+    pub(crate) fn mark_declared(&self, name: &str) {
+        self.declared
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(name.to_string());
     }
 
     /// Whether a live group has the leaf `name`.
@@ -125,7 +145,7 @@ impl LiveRegistry {
     }
 
     fn open(&self) -> bool {
-        !self.serving.load(Ordering::SeqCst) || self.declaring.load(Ordering::SeqCst)
+        !self.serving.load(Ordering::SeqCst) || DECLARING.with(Cell::get)
     }
 
     /// Whether parameter `name` may become `value` (None: deleted).
@@ -135,6 +155,10 @@ impl LiveRegistry {
         }
         let mut entries = self.lock();
         let Some((e, path)) = Self::find(&mut entries, name) else {
+            let declared = self.declared.lock().unwrap_or_else(|e| e.into_inner());
+            if !declared.contains(name) {
+                return Err(format!("parameter {name} is not declared by this node"));
+            }
             return Err(format!(
                 "parameter {name} is read-only: the node reads it at start; restart the node \
                  to change it"
@@ -279,12 +303,35 @@ mod tests {
         let (r, _) = registry();
         assert!(r.validate("seed", Some(json!(3))).is_ok());
         r.serve();
+        r.declaring("seed", || ());
         let e = r.validate("seed", Some(json!(3))).unwrap_err();
         assert!(e.contains("restart"), "{e}");
+        let e = r.validate("foo", Some(json!(3))).unwrap_err();
+        assert_eq!(e, "parameter foo is not declared by this node");
         // A group is not a parameter; unknown fields are not either.
         assert!(r.validate("selection", Some(json!(1))).is_err());
         assert!(r.validate("selection.mu3", Some(json!(0.5))).is_err());
         assert!(r.validate("selectionx.mu1", Some(json!(0.5))).is_err());
+    }
+
+    #[test]
+    fn only_the_declaring_thread_bypasses_the_checks() {
+        let (r, _) = registry();
+        r.serve();
+        let r = Arc::new(r);
+        let r2 = r.clone();
+        let (inside, outside) = r.declaring("seed", move || {
+            let inside = r2.validate("seed", Some(json!(4))).is_ok();
+            let r3 = r2.clone();
+            // What the services' thread sees meanwhile.
+            let outside = std::thread::spawn(move || r3.validate("seed", Some(json!(4))))
+                .join()
+                .unwrap();
+            (inside, outside)
+        });
+        assert!(inside);
+        assert!(outside.unwrap_err().contains("read-only"));
+        assert!(r.validate("seed", Some(json!(4))).is_err());
     }
 
     #[test]

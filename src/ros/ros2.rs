@@ -368,6 +368,10 @@ impl Ros2Node {
                 descriptor(name, value, d.get(name), live.covers(name))
             })
         };
+        // From here on a set from outside is checked: only the node's own declarations
+        // (on this thread, LiveRegistry::declaring) pass unchecked.
+        live.mark_declared("use_sim_time");
+        live.serve();
         services.spawn(node.clone(), context.clone(), validate, describe)?;
         let mut me = Ros2Node {
             node,
@@ -400,7 +404,6 @@ impl Ros2Node {
             me.sim_clock = Some(clock);
             me._clock_sub = Some(sub);
         }
-        me.live.serve();
         Ok(me)
     }
 
@@ -510,7 +513,7 @@ impl Middleware for Ros2Node {
         // declared as the double the node uses).
         let node = self.lock();
         self.live
-            .declaring(|| node.set_parameter(name, p))
+            .declaring(name, || node.set_parameter(name, p))
             .map_err(|msg| RosError::Param {
                 name: name.to_string(),
                 msg,
