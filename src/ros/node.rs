@@ -29,6 +29,8 @@ use super::msg::Message;
 use super::params::{exact_value, leaf_params, ParamSpec};
 use super::ros1::Ros1Node;
 use super::ros2::Ros2Node;
+use super::runner::NodeFailure;
+use crate::checked::Validate;
 use serde::de::DeserializeOwned;
 use std::panic::Location;
 use std::sync::Arc;
@@ -214,15 +216,19 @@ impl Node {
         Ok(())
     }
 
-    /// [`Node::params_over`] then [`Node::declare`]: the settings in effect, published.
-    pub fn settings<T: serde::Serialize + DeserializeOwned>(
-        &self,
-        default: T,
-        specs: &[ParamSpec],
-    ) -> Result<T, RosError> {
+    /// The node's settings: `default` overridden by the parameters given
+    /// ([`Node::params_over`]), checked ([`Validate`]; a refusal is a bad parameter, exit
+    /// code 2) and declared with `specs` ([`Node::declare`]). Returns the settings and
+    /// their checked form.
+    pub fn settings<T>(&self, default: T, specs: &[ParamSpec]) -> Result<(T, T::Valid), NodeFailure>
+    where
+        T: serde::Serialize + DeserializeOwned + Clone + Validate,
+        NodeFailure: From<T::Error>,
+    {
         let t = self.params_over(default)?;
+        let valid = t.clone().validate()?;
         self.declare(&t, specs)?;
-        Ok(t)
+        Ok((t, valid))
     }
 
     /// The parameters given to the node (command line, params file, ROS 1 private

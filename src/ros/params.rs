@@ -1,7 +1,7 @@
 //! A node's parameters described once, beside the settings struct it reads: each leaf's
 //! name, what it means and the bounds its checked configuration enforces. The node reads
-//! the struct with [`super::Node::params_over`], checks it ([`crate::checked::Validate`]) and
-//! declares it with [`super::Node::declare`]: ROS 2 then lists, gets, describes and dumps
+//! the struct with [`super::Node::settings`] (given values over the defaults, checked with
+//! [`crate::checked::Validate`], then declared): ROS 2 then lists, gets, describes and dumps
 //! every parameter with the value in effect (`ros2 param ...`), ROS 1 writes it to the
 //! node's private namespace (`rosparam get ~name`).
 

@@ -215,9 +215,8 @@ pub struct CameraNode {
 
 impl NodeTask for CameraNode {
     fn new(node: &Node) -> Result<Self, Failure> {
-        let params = node.params_over(CameraParams::default())?;
-        let (cfg, diagnostics_period) = params.clone().validate()?;
-        node.declare(&params, CAMERA_PARAMS)?;
+        let (_, (cfg, diagnostics_period)) =
+            node.settings(CameraParams::default(), CAMERA_PARAMS)?;
         let images = node.publisher("camera/image_raw", Qos::sensor_stream())?;
         let infos = node.publisher("camera/camera_info", Qos::sensor_stream())?;
         Ok(CameraNode {

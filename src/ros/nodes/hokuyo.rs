@@ -199,9 +199,8 @@ pub struct HokuyoNode {
 
 impl NodeTask for HokuyoNode {
     fn new(node: &Node) -> Result<Self, Failure> {
-        let params = node.params_over(HokuyoParams::default())?;
-        let (cfg, diagnostics_period) = params.clone().validate()?;
-        node.declare(&params, HOKUYO_PARAMS)?;
+        let (_, (cfg, diagnostics_period)) =
+            node.settings(HokuyoParams::default(), HOKUYO_PARAMS)?;
         let scans = node.publisher::<LaserScan>("scan", Qos::sensor_stream())?;
         let driver = Driver::new(cfg);
         let frame_id = driver.config().laser_frame_id.clone();

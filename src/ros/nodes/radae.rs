@@ -350,9 +350,7 @@ impl NodeTask for RadaeNode {
         // The method sets the loop's defaults, so it is read first; then the whole struct
         // over that method's defaults.
         let method = node.params_over(RadaeParams::default())?.method;
-        let params = node.params_over(RadaeParams::for_method(method))?;
-        let valid = params.clone().validate()?;
-        node.declare(&params, RADAE_PARAMS)?;
+        let (params, valid) = node.settings(RadaeParams::for_method(method), RADAE_PARAMS)?;
         let model = load_or_build(node, valid.checkpoint.as_deref(), valid.learner)?;
         let io = Io::new(node)?;
         let nav = Navigator::new(valid.nav, params.seed ^ 0x5EED_0001);

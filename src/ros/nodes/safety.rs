@@ -213,13 +213,14 @@ pub struct SafetyNode {
 
 impl NodeTask for SafetyNode {
     fn new(node: &Node) -> Result<Self, NodeFailure> {
-        let params = node.params_over(SafetyParams::default())?;
-        let ValidSafetyParams {
-            safety: cfg,
-            recovery_angle,
-            diagnostics_period,
-        } = params.clone().validate()?;
-        node.declare(&params, SAFETY_PARAMS)?;
+        let (
+            _,
+            ValidSafetyParams {
+                safety: cfg,
+                recovery_angle,
+                diagnostics_period,
+            },
+        ) = node.settings(SafetyParams::default(), SAFETY_PARAMS)?;
         let scan_period = cfg.scan_period;
         let layer = SafetyLayer::new(cfg);
         let io = Io::new(node)?;

@@ -207,9 +207,7 @@ pub struct SimNode {
 
 impl NodeTask for SimNode {
     fn new(node: &Node) -> Result<Self, NodeFailure> {
-        let params = node.params_over(SimParams::default())?;
-        let s = params.clone().validate()?;
-        node.declare(&params, SIM_PARAMS)?;
+        let (_, s) = node.settings(SimParams::default(), SIM_PARAMS)?;
         let sim = Simulator::load(&s.world, s.start, s.seed)
             .map_err(|e| NodeFailure::Config(format!("world `{}`: {e}", s.world)))?;
         let io = Io::new(node, s.publish_clock)?;
