@@ -81,15 +81,33 @@ impl From<SettingsError> for super::runner::NodeFailure {
     }
 }
 
-/// `secs`, the value of parameter `name`, as a period; anything but a positive finite time
-/// is refused.
+/// The longest time a parameter may give, s (11.6 days): far beyond any period or timeout a
+/// node needs, and far below where `Instant + Duration` overflows (a panic).
+pub const MAX_SECONDS: f64 = 1e6;
+
+/// The largest camera image side a node accepts, pixels: 8192 x 8192 RGB is 200 MB a frame;
+/// a side up to u32::MAX would abort the process on allocation.
+pub const MAX_IMAGE_SIDE: u32 = 8192;
+
+/// `secs`, the value of parameter `name`, as a period: a positive time up to
+/// [`MAX_SECONDS`]; anything else (0, negative, NaN, infinite, 1e20) is refused.
 pub fn period(name: &str, secs: f64) -> Result<std::time::Duration, SettingsError> {
-    if !(secs.is_finite() && secs > 0.0) {
+    if secs <= 0.0 {
         return Err(SettingsError(format!(
             "{name}: {secs} is not a positive time in seconds"
         )));
     }
-    Ok(std::time::Duration::from_secs_f64(secs))
+    wait(name, secs)
+}
+
+/// [`period`] that also accepts 0 (a timeout that does not wait).
+pub fn wait(name: &str, secs: f64) -> Result<std::time::Duration, SettingsError> {
+    match std::time::Duration::try_from_secs_f64(secs) {
+        Ok(d) if secs <= MAX_SECONDS => Ok(d),
+        _ => Err(SettingsError(format!(
+            "{name}: {secs} is not a time in seconds from 0 to {MAX_SECONDS}"
+        ))),
+    }
 }
 
 /// The parameters of a settings value: (dotted name, value) for each leaf, in field order;
@@ -145,6 +163,20 @@ mod tests {
         seed: u64,
         selection: Inner,
         rear: Option<f64>,
+    }
+
+    #[test]
+    fn periods_are_positive_and_bounded() {
+        assert_eq!(
+            period("p", 0.25).unwrap(),
+            std::time::Duration::from_millis(250)
+        );
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e20, MAX_SECONDS * 2.0] {
+            let e = period("diagnostics_period", bad).unwrap_err();
+            assert!(e.0.starts_with("diagnostics_period: "), "{bad}: {e}");
+        }
+        assert!(wait("t", 0.0).unwrap().is_zero());
+        assert!(wait("t", -0.5).is_err() && wait("t", 1e20).is_err());
     }
 
     #[test]

@@ -14,7 +14,9 @@ use crate::ros::msg::builtin_interfaces::Time;
 use crate::ros::msg::diagnostic_msgs::DiagnosticStatus;
 use crate::ros::msg::sensor_msgs;
 use crate::ros::node::Node;
-use crate::ros::params::{period, spec, ParamSpec, Range, SettingsError, NON_NEGATIVE};
+use crate::ros::params::{
+    period, spec, ParamSpec, Range, SettingsError, MAX_IMAGE_SIDE, NON_NEGATIVE,
+};
 use crate::ros::runner::{warn_sparsely, Context, NodeFailure as Failure, NodeTask};
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
@@ -86,6 +88,16 @@ impl Validate for CameraParams {
             ))
         })?;
         let diagnostics_period = period("diagnostics_period", self.diagnostics_period)?;
+        for (name, side) in [
+            ("image_width", self.image_width),
+            ("image_height", self.image_height),
+        ] {
+            if side > MAX_IMAGE_SIDE {
+                return Err(SettingsError::new(format!(
+                    "{name}: {side} is above {MAX_IMAGE_SIDE} pixels"
+                )));
+            }
+        }
         let size = |v: u32| (v > 0).then_some(v);
         let cfg = CameraConfig {
             rate: self.rate,
@@ -133,13 +145,13 @@ pub const CAMERA_PARAMS: &[ParamSpec] = &[
     spec("frame_id", "frame_id of the images; not empty", Range::Any),
     spec(
         "image_width",
-        "Width to ask of the device, pixels; 0 keeps its default",
-        Range::Int(0, u32::MAX as i64),
+        "Width to ask of the device, pixels, at most 8192; 0 keeps its default",
+        Range::Int(0, MAX_IMAGE_SIDE as i64),
     ),
     spec(
         "image_height",
-        "Height to ask of the device, pixels; 0 keeps its default",
-        Range::Int(0, u32::MAX as i64),
+        "Height to ask of the device, pixels, at most 8192; 0 keeps its default",
+        Range::Int(0, MAX_IMAGE_SIDE as i64),
     ),
     spec(
         "camera_info_url",
@@ -413,5 +425,17 @@ mod tests {
             ..CameraParams::default()
         };
         assert!(bad.validate().unwrap_err().to_string().contains("backend"));
+    }
+
+    #[test]
+    fn an_image_side_above_the_cap_is_refused() {
+        let p = CameraParams {
+            image_height: u32::MAX,
+            ..CameraParams::default()
+        };
+        let Err(e) = p.validate() else {
+            panic!("accepted")
+        };
+        assert!(e.0.starts_with("image_height: "), "{e}");
     }
 }

@@ -85,12 +85,7 @@ impl Validate for HokuyoParams {
 
     /// The driver's checked configuration and the diagnostics period.
     fn validate(self) -> Result<(ValidDriverConfig, Duration), SettingsError> {
-        let s = self.scan_timeout;
-        if !(s.is_finite() && s > 0.0) {
-            return Err(SettingsError::new(format!(
-                "scan_timeout: {s} is not a positive time in seconds"
-            )));
-        }
+        let scan_timeout = period("scan_timeout", self.scan_timeout)?;
         let diagnostics_period = period("diagnostics_period", self.diagnostics_period)?;
         let cfg = DriverConfig {
             serial_port: self.serial_port,
@@ -105,7 +100,7 @@ impl Validate for HokuyoParams {
             cluster: self.cluster,
             calibrate_time: self.calibrate_time,
             error_limit: self.error_limit,
-            scan_timeout: Duration::from_secs_f64(s),
+            scan_timeout,
             ..DriverConfig::default()
         }
         .validate()
@@ -386,5 +381,19 @@ mod tests {
             ..HokuyoParams::default()
         };
         assert!(bad.validate().unwrap_err().to_string().contains("cluster"));
+    }
+
+    #[test]
+    fn an_unbounded_scan_timeout_is_refused() {
+        for t in [1e20, f64::INFINITY, 0.0] {
+            let p = HokuyoParams {
+                scan_timeout: t,
+                ..HokuyoParams::default()
+            };
+            let Err(e) = p.validate() else {
+                panic!("accepted")
+            };
+            assert!(e.0.starts_with("scan_timeout: "), "{t}: {e}");
+        }
     }
 }

@@ -69,6 +69,8 @@ impl Validate for SafetyParams {
             )));
         }
         let diagnostics_period = period("diagnostics_period", self.diagnostics_period)?;
+        // The node waits up to one scan period for a scan: a time Duration can hold.
+        period("scan_period", self.safety.scan_period)?;
         let safety = self
             .safety
             .validate()

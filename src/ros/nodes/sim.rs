@@ -12,7 +12,9 @@ use crate::ros::msg::builtin_interfaces::Time;
 use crate::ros::msg::{geometry_msgs, nav_msgs, rosgraph_msgs, sensor_msgs, tf2_msgs};
 use crate::ros::nav as navmsg;
 use crate::ros::node::Node;
-use crate::ros::params::{spec, ParamSpec, Range, SettingsError, COUNT, NON_NEGATIVE};
+use crate::ros::params::{
+    spec, wait, ParamSpec, Range, SettingsError, COUNT, MAX_IMAGE_SIDE, MAX_SECONDS, NON_NEGATIVE,
+};
 use crate::ros::runner::{Context, NodeFailure, NodeTask};
 use crate::sim::Simulator;
 use serde::{Deserialize, Serialize};
@@ -66,13 +68,24 @@ impl Default for SimParams {
     }
 }
 
-/// [`SimParams`] that passed [`Validate::validate`]: positive rates, a known encoding.
-pub struct ValidSimParams(SimParams);
+/// The slowest `sim_speed`: a thousandth of real time (slower, the wall time of a step
+/// soon leaves what `Instant` holds).
+pub const MIN_SIM_SPEED: f64 = 0.001;
+/// The fastest `sim_speed`: beyond it the pacing is meaningless (the loop runs flat out).
+pub const MAX_SIM_SPEED: f64 = 1000.0;
+
+/// [`SimParams`] that passed [`Validate::validate`]: positive finite rates, a sim speed in
+/// [[`MIN_SIM_SPEED`], [`MAX_SIM_SPEED`]], image sides in 1..=[`MAX_IMAGE_SIDE`], a known encoding.
+pub struct ValidSimParams {
+    params: SimParams,
+    /// `lockstep_timeout` as a duration.
+    lockstep_wait: Duration,
+}
 
 impl std::ops::Deref for ValidSimParams {
     type Target = SimParams;
     fn deref(&self) -> &SimParams {
-        &self.0
+        &self.params
     }
 }
 
@@ -81,25 +94,40 @@ impl Validate for SimParams {
     type Error = SettingsError;
 
     fn validate(self) -> Result<ValidSimParams, SettingsError> {
-        let (rate, camera_rate, sim_speed) = (self.rate, self.camera_rate, self.sim_speed);
-        if !(rate > 0.0 && camera_rate > 0.0 && sim_speed > 0.0) {
+        for (name, hz) in [("rate", self.rate), ("camera_rate", self.camera_rate)] {
+            if !(hz.is_finite() && hz > 0.0) {
+                return Err(SettingsError::new(format!(
+                    "{name}: {hz} is not a positive rate in Hz"
+                )));
+            }
+        }
+        let sim_speed = self.sim_speed;
+        if !(MIN_SIM_SPEED..=MAX_SIM_SPEED).contains(&sim_speed) {
             return Err(SettingsError::new(format!(
-                "rate {rate}, camera_rate {camera_rate} and sim_speed {sim_speed} must be positive"
+                "sim_speed: {sim_speed} is not in {MIN_SIM_SPEED} to {MAX_SIM_SPEED}"
             )));
         }
-        if !(self.lockstep_timeout.is_finite() && self.lockstep_timeout >= 0.0) {
-            return Err(SettingsError::new(format!(
-                "lockstep_timeout: {} is not a time in seconds",
-                self.lockstep_timeout
-            )));
+        for (name, side) in [
+            ("image_width", self.image_width),
+            ("image_height", self.image_height),
+        ] {
+            if !(1..=MAX_IMAGE_SIDE).contains(&side) {
+                return Err(SettingsError::new(format!(
+                    "{name}: {side} is not in 1 to {MAX_IMAGE_SIDE} pixels"
+                )));
+            }
         }
+        let lockstep_wait = wait("lockstep_timeout", self.lockstep_timeout)?;
         if self.encoding != "rgb8" && self.encoding != "bgr8" {
             return Err(SettingsError::new(format!(
                 "encoding `{}`: rgb8 or bgr8",
                 self.encoding
             )));
         }
-        Ok(ValidSimParams(self))
+        Ok(ValidSimParams {
+            params: self,
+            lockstep_wait,
+        })
     }
 }
 
@@ -128,19 +156,19 @@ pub const SIM_PARAMS: &[ParamSpec] = &[
     ),
     spec(
         "image_width",
-        "Camera image width, pixels",
-        Range::Int(0, u32::MAX as i64),
+        "Camera image width, pixels; 1 to 8192",
+        Range::Int(1, MAX_IMAGE_SIDE as i64),
     ),
     spec(
         "image_height",
-        "Camera image height, pixels",
-        Range::Int(0, u32::MAX as i64),
+        "Camera image height, pixels; 1 to 8192",
+        Range::Int(1, MAX_IMAGE_SIDE as i64),
     ),
     spec("encoding", "Image encoding: rgb8 or bgr8", Range::Any),
     spec(
         "sim_speed",
-        "Simulated seconds per wall second; > 0",
-        NON_NEGATIVE,
+        "Simulated seconds per wall second; 0.001 to 1000",
+        Range::Float(MIN_SIM_SPEED, MAX_SIM_SPEED),
     ),
     spec(
         "publish_clock",
@@ -154,8 +182,8 @@ pub const SIM_PARAMS: &[ParamSpec] = &[
     ),
     spec(
         "lockstep_timeout",
-        "How long a lockstep step waits for its command, s; >= 0",
-        NON_NEGATIVE,
+        "How long a lockstep step waits for its command, s; 0 to 1e6",
+        Range::Float(0.0, MAX_SECONDS),
     ),
 ];
 
@@ -263,8 +291,7 @@ impl NodeTask for SimNode {
         // The command answering the last scan (lockstep), or the newest one.
         let mut got = false;
         if self.s.lockstep {
-            let timeout = Duration::from_secs_f64(self.s.lockstep_timeout);
-            if let Some(c) = self.io.cmds.recv_timeout(timeout) {
+            if let Some(c) = self.io.cmds.recv_timeout(self.s.lockstep_wait) {
                 self.cmd = convert::twist_from_msg(&c);
                 got = true;
             }
@@ -285,9 +312,12 @@ impl NodeTask for SimNode {
         self.publish(cx)?;
         // Real-time pacing, scaled by sim_speed.
         let ahead = (self.sim.time() - self.sim0) / self.s.sim_speed;
-        let due = self.wall0 + Duration::from_secs_f64(ahead);
+        // Checked: a time beyond what Instant holds is not a reason to panic.
+        let due = Duration::try_from_secs_f64(ahead)
+            .ok()
+            .and_then(|d| self.wall0.checked_add(d));
         let now = Instant::now();
-        if due > now {
+        if let Some(due) = due.filter(|&d| d > now) {
             std::thread::sleep(due - now);
         }
         Ok(())
@@ -374,5 +404,87 @@ mod tests {
             ..SimParams::default()
         };
         assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn unbounded_values_are_refused_naming_the_parameter() {
+        let refused = |p: SimParams, name: &str| {
+            let Err(e) = p.validate() else {
+                panic!("accepted")
+            };
+            assert!(e.0.starts_with(&format!("{name}: ")), "{e}");
+        };
+        let d = SimParams::default;
+        refused(
+            SimParams {
+                lockstep_timeout: 1e20,
+                ..d()
+            },
+            "lockstep_timeout",
+        );
+        refused(
+            SimParams {
+                lockstep_timeout: -1.0,
+                ..d()
+            },
+            "lockstep_timeout",
+        );
+        refused(
+            SimParams {
+                sim_speed: 1e-300,
+                ..d()
+            },
+            "sim_speed",
+        );
+        refused(
+            SimParams {
+                sim_speed: 1e4,
+                ..d()
+            },
+            "sim_speed",
+        );
+        refused(
+            SimParams {
+                sim_speed: f64::NAN,
+                ..d()
+            },
+            "sim_speed",
+        );
+        refused(
+            SimParams {
+                rate: f64::INFINITY,
+                ..d()
+            },
+            "rate",
+        );
+        refused(
+            SimParams {
+                camera_rate: f64::INFINITY,
+                ..d()
+            },
+            "camera_rate",
+        );
+        refused(
+            SimParams {
+                image_width: u32::MAX,
+                ..d()
+            },
+            "image_width",
+        );
+        refused(
+            SimParams {
+                image_height: 0,
+                ..d()
+            },
+            "image_height",
+        );
+        let zero = SimParams {
+            lockstep_timeout: 0.0,
+            ..d()
+        }
+        .validate()
+        .ok()
+        .unwrap();
+        assert!(zero.lockstep_wait.is_zero());
     }
 }
