@@ -12,7 +12,7 @@
 //! `use_sim_time` while frame stamps disagree with the ROS clock).
 //!
 //! Parameters: `method` (paper | dense: [`radae_nav::method`]), `model` (radae | sdae |
-//! lr), `layers` (1 or 3), `seed`, `checkpoint` (file; empty: none), `checkpoint_period`
+//! lr), `layers` (1 to 6), `seed`, `checkpoint` (file; empty: none), `checkpoint_period`
 //! (episodes), `frame_rate` (Hz of the frames kept; 10), `paused` (true holds the robot),
 //! and the fields of [`radae_nav::nav::NavConfig`] over the method's (`batch_size`,
 //! `trap_bumps`, `selection.mu1`, `selection.mu2`, `selection_mode` eq5 | greedy,

@@ -66,7 +66,10 @@ pub(crate) fn exact_value<T: Serialize>(t: &T) -> Result<Value, RosError> {
 /// Why a node's settings were refused; it names the parameter.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{0}")]
-pub struct SettingsError(pub String);
+pub struct SettingsError(
+    /// The message: the parameter's name, its value and the rule it breaks.
+    pub String,
+);
 
 impl SettingsError {
     /// The error saying `msg`.

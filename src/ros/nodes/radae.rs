@@ -148,10 +148,12 @@ mod model_name {
     use crate::learn::config::ModelKind;
     use serde::{Deserialize, Deserializer, Serializer};
 
+    /// The model kind as its parameter string (`radae`, `sdae`, `lr`).
     pub fn serialize<S: Serializer>(k: &ModelKind, s: S) -> Result<S::Ok, S::Error> {
         s.serialize_str(k.name())
     }
 
+    /// The model kind from its parameter string; an unknown name is refused, quoting it.
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<ModelKind, D::Error> {
         let name = String::deserialize(d)?;
         name.parse()
