@@ -416,3 +416,66 @@ fn ros1_rosparam_reads_the_values_in_effect() {
     let status = interrupt(node, Duration::from_secs(15)).expect("safety_node stops");
     assert!(status.success(), "safety_node exit: {status}");
 }
+
+/// ROS 1: the values a node writes back to `~name` are deleted as it exits unless they were
+/// given, so a restart with another method gets that method's presets, not the last run's
+/// values read back as overrides (rosrun and roslaunch leave the private namespace as is).
+#[test]
+fn ros1_restart_with_another_method_gets_its_presets() {
+    use radae_nav::method::Method;
+    use radae_nav::ros::nodes::radae::RadaeParams;
+    let core = Roscore::start();
+    let dir = tempfile::tempdir().unwrap();
+    let get = |name: &str| {
+        let o = core.tool("rosparam", &["get", name]);
+        String::from_utf8_lossy(&o.stdout).trim().to_string()
+    };
+    let preset = |m: Method, name: &str| match serde_json::to_value(RadaeParams::for_method(m))
+        .unwrap()[name]
+        .clone()
+    {
+        serde_json::Value::String(s) => s,
+        v => v.to_string(),
+    };
+    for name in ["supervision", "escape"] {
+        assert_ne!(
+            preset(Method::Paper, name),
+            preset(Method::Dense, name),
+            "{name}"
+        );
+    }
+    for method in ["paper", "dense"] {
+        let mut cmd = core.command(env!("CARGO_BIN_EXE_radae_node"));
+        cmd.env("ROS_VERSION", "1")
+            .arg(format!("_method:={method}"))
+            .stdin(Stdio::null())
+            .stdout(std::fs::File::create(dir.path().join(format!("{method}.log"))).unwrap())
+            .stderr(std::fs::File::create(dir.path().join(format!("{method}.err"))).unwrap());
+        let node = Peer::spawn("radae_node", &mut cmd);
+        let end = Instant::now() + Duration::from_secs(60);
+        while get("/radae_node/supervision").is_empty() {
+            assert!(
+                Instant::now() < end,
+                "radae_node ({method}) wrote no parameter"
+            );
+            std::thread::sleep(Duration::from_millis(300));
+        }
+        let m = if method == "paper" {
+            Method::Paper
+        } else {
+            Method::Dense
+        };
+        for name in ["supervision", "escape"] {
+            assert_eq!(
+                get(&format!("/radae_node/{name}")),
+                preset(m, name),
+                "{method}: {name}"
+            );
+        }
+        let status = interrupt(node, Duration::from_secs(15)).expect("radae_node stops");
+        assert!(status.success(), "radae_node ({method}) exit: {status}");
+        // What was given stays; what the node wrote back is gone.
+        assert_eq!(get("/radae_node/method"), method);
+        assert_eq!(get("/radae_node/supervision"), "", "{method}: left behind");
+    }
+}

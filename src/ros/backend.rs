@@ -146,4 +146,6 @@ pub(crate) trait Middleware: Send + Sync {
     fn ok(&self) -> bool;
     /// Asks the node to stop.
     fn shutdown(&self);
+    /// Undoes what the node left behind on the middleware, best effort, as it exits.
+    fn close(&self) {}
 }

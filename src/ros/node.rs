@@ -326,6 +326,14 @@ impl Node {
         on_backend!(self, b => b.shutdown())
     }
 
+    /// Undoes, best effort, what the node left on the middleware; the runner calls it as the
+    /// process exits. ROS 1: deletes the values [`Node::declare`] wrote back to `~name`
+    /// that were not given at start, so the next start on the same roscore reads its own
+    /// defaults (a method preset's, say) instead of this run's values as overrides.
+    pub fn close(&self) {
+        on_backend!(self, b => b.close())
+    }
+
     /// Blocks until [`Node::ok`] turns false.
     pub fn spin(&self) {
         while self.ok() {

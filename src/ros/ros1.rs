@@ -17,6 +17,19 @@ pub(crate) struct Ros1Node {
     use_sim_time: bool,
     /// The private parameters the node wrote (`a/b` for `a.b`).
     declared: Mutex<Vec<String>>,
+    /// The private parameters on the server at start (`a/b`): the ones given to this run
+    /// (`_name:=`, a launch file's `<param>`), which [`Middleware::close`] leaves.
+    given: Vec<String>,
+}
+
+/// The process node's private parameters on the server now (`a/b` for `~a/b`).
+fn private_params() -> Vec<String> {
+    let ns = format!("{}/", rosrust::name());
+    rosrust::parameters()
+        .unwrap_or_default()
+        .iter()
+        .filter_map(|n| n.strip_prefix(&ns).map(str::to_string))
+        .collect()
 }
 
 fn err(what: &str, e: impl std::fmt::Display) -> RosError {
@@ -39,6 +52,7 @@ impl Ros1Node {
         Ok(Ros1Node {
             use_sim_time,
             declared: Mutex::new(Vec::new()),
+            given: private_params(),
         })
     }
 }
@@ -110,15 +124,10 @@ impl Middleware for Ros1Node {
 
     /// The private parameters on the server that the node did not write.
     fn unknown_params(&self) -> Vec<String> {
-        let ns = format!("{}/", rosrust::name());
-        let Ok(all) = rosrust::parameters() else {
-            return Vec::new();
-        };
         let declared = self.declared.lock().unwrap_or_else(|e| e.into_inner());
-        let mut unknown: Vec<String> = all
+        let mut unknown: Vec<String> = private_params()
             .iter()
-            .filter_map(|n| n.strip_prefix(&ns))
-            .filter(|n| !declared.iter().any(|d| d == n))
+            .filter(|n| !declared.iter().any(|d| d == *n))
             .map(|n| n.replace('/', "."))
             .collect();
         unknown.sort();
@@ -158,6 +167,24 @@ impl Middleware for Ros1Node {
 
     fn shutdown(&self) {
         rosrust::shutdown()
+    }
+
+    /// Deletes the written-back values that were not given at start: rosrun and roslaunch
+    /// do not clear a node's private namespace, so the next start would read them as
+    /// overrides. A failure only warns: the node is exiting anyway.
+    fn close(&self) {
+        let declared = self.declared.lock().unwrap_or_else(|e| e.into_inner());
+        for name in declared.iter().filter(|d| !self.given.contains(d)) {
+            let key = format!("~{name}");
+            let deleted = rosrust::param(&key).map(|p| p.delete());
+            if let Some(Err(e)) = deleted {
+                log(
+                    LogLevel::Warn,
+                    &format!("cannot delete parameter {key}: {e}"),
+                    Location::caller(),
+                );
+            }
+        }
     }
 }
 

@@ -122,6 +122,7 @@ pub fn run<T: NodeTask>(name: &str) -> ! {
             1
         }
     };
+    node.close();
     std::process::exit(code);
 }
 
