@@ -148,10 +148,12 @@ mod model_name {
     use crate::learn::config::ModelKind;
     use serde::{Deserialize, Deserializer, Serializer};
 
+    /// The model kind as its parameter string (`radae`, `sdae`, `lr`).
     pub fn serialize<S: Serializer>(k: &ModelKind, s: S) -> Result<S::Ok, S::Error> {
         s.serialize_str(k.name())
     }
 
+    /// The model kind from its parameter string; an unknown name is refused, quoting it.
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<ModelKind, D::Error> {
         let name = String::deserialize(d)?;
         name.parse()
@@ -350,9 +352,7 @@ impl NodeTask for RadaeNode {
         // The method sets the loop's defaults, so it is read first; then the whole struct
         // over that method's defaults.
         let method = node.params_over(RadaeParams::default())?.method;
-        let params = node.params_over(RadaeParams::for_method(method))?;
-        let valid = params.clone().validate()?;
-        node.declare(&params, RADAE_PARAMS)?;
+        let (params, valid) = node.settings(RadaeParams::for_method(method), RADAE_PARAMS)?;
         let model = load_or_build(node, valid.checkpoint.as_deref(), valid.learner)?;
         let io = Io::new(node)?;
         let nav = Navigator::new(valid.nav, params.seed ^ 0x5EED_0001);
