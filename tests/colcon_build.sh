@@ -61,9 +61,12 @@ check_colcon_test() {
 }
 command -v colcon >/dev/null || fail "colcon missing: run scripts/install-test-deps.sh"
 
-# The sources as they are now (committed or not), without build output.
-mkdir -p "$WS/src/radae_nav"
-(cd "$SRC" && git ls-files -co --exclude-standard -z | xargs -0 cp --parents -t "$WS/src/radae_nav")
+# The checkout itself, as a robot workspace links a package it develops: both builds write
+# only to the workspace's build/ and install/, and cargo, run in the package, sees the
+# checkout's own path, so it reuses the artifacts of the checkout's target/ (a copy in a
+# fresh temporary path made cargo rebuild the whole crate, 5 minutes, on every run).
+mkdir -p "$WS/src"
+ln -s "$SRC" "$WS/src/radae_nav"
 # Elapsed seconds since $1 (date +%s.%N), for the build times this script reports.
 since() { awk -v a="$1" -v b="$(date +%s.%N)" 'BEGIN {printf "%.0f", b - a}'; }
 
