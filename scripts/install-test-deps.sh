@@ -73,4 +73,15 @@ node_major=$(node -p 'process.versions.node.split(".")[0]')
 [ "$node_major" -ge 20 ] || echo "install-test-deps: WARNING: Node.js $(node --version) is older than 20; tests/bag_foxglove.rs needs 20" >&2
 # ROS 2 Jazzy's own rclpy, rcl, rmw_fastrtps_cpp, `ros2` CLI and rosidl, in a venv
 # ($RADAE_ROS2_VENV, default /opt/radae_nav/ros2-jazzy): the genuine ROS 2 peer of the tests.
-bash "$(dirname "$0")/../tests/ros2_venv.sh"
+# It needs the vendored ros2-cli folder of the test machine (tests/ros2_venv.sh). Without it
+# (exit 3): under CI that is a failure; elsewhere a loud warning, and the tests that need the
+# venv then skip, each saying so.
+venv_rc=0
+bash "$(dirname "$0")/../tests/ros2_venv.sh" || venv_rc=$?
+if [ "$venv_rc" -eq 3 ] && [ -z "${CI:-}" ]; then
+  echo "install-test-deps: WARNING: ******** NO ROS 2 VENV: the vendored ros2-cli folder is" \
+    "missing; every test needing rclpy, the ros2 CLI or rosidl will be SKIPPED ********" >&2
+elif [ "$venv_rc" -ne 0 ]; then
+  echo "install-test-deps: FAIL: tests/ros2_venv.sh exited $venv_rc" >&2
+  exit "$venv_rc"
+fi

@@ -68,8 +68,16 @@ mkdir -p "$WS/src/radae_nav"
 since() { awk -v a="$1" -v b="$(date +%s.%N)" 'BEGIN {printf "%.0f", b - a}'; }
 
 VENV="${RADAE_ROS2_VENV:-/opt/radae_nav/ros2-jazzy}"
-[ -x "$VENV/bin/ros2" ] && [ -d "$VENV/share/rosidl_default_generators" ] \
-  || fail "no ROS 2 venv with rosidl at $VENV: run tests/ros2_venv.sh"
+# Without the venv (tests/ros2_venv.sh needs the test machine's vendored ros2-cli): a failure
+# under CI; elsewhere the ROS 2 part is skipped, loudly, and ROS 1 is still built and checked.
+ROS2=1
+if ! { [ -x "$VENV/bin/ros2" ] && [ -d "$VENV/share/rosidl_default_generators" ]; }; then
+  [ -n "${CI:-}" ] && fail "no ROS 2 venv with rosidl at $VENV: run tests/ros2_venv.sh"
+  echo "colcon_build: SKIPPED: the ROS 2 build (no ROS 2 venv with rosidl at $VENV;" \
+    "tests/ros2_venv.sh installs it from the vendored ros2-cli)" >&2
+  ROS2=0
+  [ "${RADAE_COLCON_ROS2_ONLY:-0}" = 1 ] && exit 0
+fi
 COLCON="$(command -v colcon)"
 # What a user's shell has after activating the ROS 2 toolchain: the venv's prefix (messages,
 # ament index, CMake configs of ament_cmake and rosidl) and programs.
@@ -77,6 +85,7 @@ ros2_env() {
   env AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV" PATH="$VENV/bin:$PATH" ROS_VERSION=2 "$@"
 }
 
+if [ "$ROS2" = 1 ]; then  # The ROS 2 part, up to "== ROS_VERSION=1" (not indented).
 echo "== ROS_VERSION=2 (ament_cmake + rosidl from $VENV, cargo profile $PROFILE)"
 t=$(date +%s.%N)
 (cd "$WS" && ros2_env "$COLCON" build --build-base build2 --install-base install2 \
@@ -191,6 +200,7 @@ if [ "${RADAE_COLCON_NO_TEST:-0}" != 1 ]; then
     || fail "colcon test (ROS 2) exited non-zero"
   check_colcon_test "ROS 2" build2 "$WS/log_test2"
 fi
+fi  # ROS2
 
 echo "== ROS_VERSION=1 (catkin + message_generation, cargo profile $PROFILE)"
 t=$(date +%s.%N)
@@ -302,4 +312,8 @@ if [ "${RADAE_COLCON_NO_TEST:-0}" != 1 ]; then
   check_colcon_test "ROS 1" build1 "$WS/log_test1"
 fi
 [ -f "$SRC/.cargo/config.toml" ] && fail "the build wrote into the checkout ($SRC/.cargo/config.toml)"
-echo "colcon_build: OK (profile $PROFILE_DIR)"
+if [ "$ROS2" = 1 ]; then
+  echo "colcon_build: OK (profile $PROFILE_DIR)"
+else
+  echo "colcon_build: OK for ROS 1 only, ROS 2 SKIPPED (profile $PROFILE_DIR)"
+fi
