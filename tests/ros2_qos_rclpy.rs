@@ -15,9 +15,9 @@
 //!   as often as the same frames from an rclpy publisher do in the same run; `radae-nav
 //!   record` beside them keeps every frame. Prints the figures and the CPU of each process.
 //! - `ros2_camera_node_images_reach_rclpy` (feature `camera`): the same for camera_node at
-//!   640x480 30 Hz from a video file, but a reliable subscriber is only required to get
-//!   >= 70 % of the frames: the 95 % goal is not met there (RustDDS's repair of big frames is
-//!   the limit, BENCHMARKS.md).
+//!   640x480 30 Hz from a video file, but a reliable subscriber is only required to get at
+//!   least 70 % of the frames: the 95 % goal is not met there (RustDDS's repair of big
+//!   frames is the limit, BENCHMARKS.md).
 //!
 //! Run: `cargo test --test ros2_qos_rclpy` (add `--features camera` for the camera).
 
