@@ -17,7 +17,7 @@ mod ros_support;
 
 use ros_support::*;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::Duration;
 
 const TEST_ROS2: &str = "ros2_clock_mismatch_is_diagnosed";
@@ -152,28 +152,6 @@ fn check(s: &Seen, case: &str, expect: &str) {
     assert_eq!(s.log_lines, 1, "{case}: {} logs the mismatch once", s.node);
 }
 
-fn ros2_node(exe: &str, name: &str, params: &[&str], log: &Path) -> Peer {
-    let mut cmd = Command::new(exe);
-    cmd.env("ROS_VERSION", "2")
-        .args([
-            "--ros-args",
-            "-r",
-            &format!("__node:={name}"),
-            "--params-file",
-        ])
-        .arg(
-            manifest_dir()
-                .join("launch_configs/ros2")
-                .join(format!("{name}.yaml")),
-        );
-    for p in params {
-        cmd.args(["-p", p]);
-    }
-    cmd.stdout(Stdio::null())
-        .stderr(std::fs::File::create(log).unwrap());
-    Peer::spawn(name, &mut cmd)
-}
-
 /// One ROS 2 case: the simulator on `clock` beside both nodes with `use_sim_time`.
 fn ros2_case(venv: &Path, dir: &Path, clock: &str, use_sim_time: bool) -> Vec<Seen> {
     let mut cmd = ros2_command(venv, "python", &[], dir);
@@ -192,14 +170,16 @@ fn ros2_case(venv: &Path, dir: &Path, clock: &str, use_sim_time: bool) -> Vec<Se
     let safety = ros2_node(
         env!("CARGO_BIN_EXE_safety_node"),
         "safety_node",
+        Some("safety_node.yaml"),
         &[&param],
-        &logs[0],
+        Some(&logs[0]),
     );
     let radae = ros2_node(
         env!("CARGO_BIN_EXE_radae_node"),
         "radae_node",
+        Some("radae_node.yaml"),
         &[&param],
-        &logs[1],
+        Some(&logs[1]),
     );
     let nodes = ["/safety_node", "/radae_node"];
     wait_errors(&mut sim, &nodes, Duration::from_secs(30));

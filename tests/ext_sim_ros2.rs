@@ -21,7 +21,7 @@ use radae_nav::ros::msg::radae_nav::{EpisodeResult, MoveStatus};
 use radae_nav::ros::{Backend, Node, Qos, Subscription};
 use ros_support::*;
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 const TEST: &str = "ros2_external_simulator_at_1x_and_5x";
@@ -70,24 +70,6 @@ struct PhaseResult {
 struct Monitor {
     episodes: Subscription<EpisodeResult>,
     statuses: Subscription<MoveStatus>,
-}
-
-fn ros2_node(exe: &str, name: &str, params_file: &str, params: &[&str], log: &Path) -> Peer {
-    let mut cmd = Command::new(exe);
-    cmd.env("ROS_VERSION", "2")
-        .args([
-            "--ros-args",
-            "-r",
-            &format!("__node:={name}"),
-            "--params-file",
-        ])
-        .arg(manifest_dir().join("launch_configs/ros2").join(params_file));
-    for p in params {
-        cmd.args(["-p", p]);
-    }
-    cmd.stdout(Stdio::null())
-        .stderr(std::fs::File::create(log).unwrap());
-    Peer::spawn(name, &mut cmd)
 }
 
 /// The value of `key` in the latest status of a node named like `name` the simulator saw.
@@ -148,16 +130,16 @@ fn phase(venv: &Path, mon: &Monitor, dir: &Path, speed: f64, episodes: usize) ->
     let mut safety = ros2_node(
         env!("CARGO_BIN_EXE_safety_node"),
         "safety_node",
-        "safety_node.yaml",
+        Some("safety_node.yaml"),
         &["use_sim_time:=true", "diagnostics_period:=0.5"],
-        &safety_log,
+        Some(&safety_log),
     );
     let mut radae = ros2_node(
         env!("CARGO_BIN_EXE_radae_node"),
         "radae_node",
-        "radae_node.yaml",
+        Some("radae_node.yaml"),
         &["use_sim_time:=true", "seed:=5"],
-        &radae_log,
+        Some(&radae_log),
     );
     sim.wait_event("cmd", Duration::from_secs(30), "a first cmd_vel");
     mon.statuses.drain();

@@ -46,40 +46,14 @@ struct Setup {
     install: PathBuf,
 }
 
-/// The cargo target directory (this test binary is target/<profile>/deps/<name>).
-fn target_dir() -> PathBuf {
-    if let Ok(d) = std::env::var("CARGO_TARGET_DIR") {
-        return PathBuf::from(d);
-    }
-    let exe = std::env::current_exe().unwrap();
-    exe.ancestors().nth(3).unwrap().to_path_buf()
-}
-
 /// Finds the venv and finds or builds the install tree. `None`: no venv, outside CI.
 fn setup() -> Option<&'static Setup> {
     static SETUP: OnceLock<Option<Setup>> = OnceLock::new();
     SETUP
         .get_or_init(|| {
             let venv = ros2_venv()?;
-            let install = match std::env::var("RADAE_ROS2_INSTALL") {
-                Ok(d) => PathBuf::from(d),
-                Err(_) => {
-                    let d = target_dir().join("ros2-launch-install");
-                    let _ = std::fs::remove_dir_all(&d);
-                    let t = Instant::now();
-                    output_ok(
-                        Command::new("bash")
-                            .arg(manifest_dir().join("tests/colcon_build.sh"))
-                            .env("CARGO_TARGET_DIR", target_dir())
-                            .env("RADAE_CARGO_FEATURES", "camera")
-                            .env("RADAE_COLCON_ROS2_INSTALL", &d)
-                            .env("RADAE_COLCON_ROS2_ONLY", "1"),
-                        "tests/colcon_build.sh (ROS 2 install tree)",
-                    );
-                    eprintln!("colcon install tree in {:?}", t.elapsed());
-                    d
-                }
-            };
+            // camera: the launch files start camera_node.
+            let install = colcon_installs("ros2-launch-install", "camera", false).ros2;
             assert!(
                 install.join("radae_nav/lib/radae_nav/radae_node").is_file(),
                 "{}: not a colcon install base with radae_nav",
@@ -320,36 +294,19 @@ fn watcher(base: bool) -> JsonLines {
 }
 
 /// `ros2 param get NODE NAME` from the venv (the real CLI over rclpy, Fast DDS's
-/// request/reply mapping), in a user's sourced shell: the answer it printed, e.g. `Double
-/// value is: 4.0`. Each call is a new DDS participant, and ros2param waits a fixed 5 s for
-/// the node's parameter services: on a loaded machine discovery can take longer, which it
-/// reports as "Wait for service timed out"; that one answer is retried (twice at most).
+/// request/reply mapping, retried when its wait for the node timed out:
+/// `ros_support::ros2_param`), in a user's sourced shell: the answer it printed, e.g.
+/// `Double value is: 4.0`.
 fn param_get(s: &Setup, dir: &Path, node: &str, name: &str) -> String {
     let overlay = s.install.join("radae_nav");
-    for attempt in 1.. {
-        let mut cmd = ros2_command(&s.venv, "ros2", &[overlay.as_path()], &dir.join("cli_log"));
-        cmd.args(["param", "get", "--no-daemon", "--timeout", "10", node, name])
-            .env("HOME", dir.join("home"))
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped());
-        let out = Peer::spawn("ros2 param get", &mut cmd)
-            .wait_output(Duration::from_secs(60))
-            .unwrap_or_else(|| panic!("ros2 param get {node} {name} did not end"));
-        let text = String::from_utf8_lossy(&out.stdout).trim().to_string();
-        let err = String::from_utf8_lossy(&out.stderr);
-        if !out.status.success() && attempt < 3 && format!("{text}{err}").contains("timed out") {
-            eprintln!("ros2 param get {node} {name}: {text}{err} (attempt {attempt}; again)");
-            continue;
-        }
-        assert!(
-            out.status.success(),
-            "ros2 param get {node} {name}: {text}{err}"
-        );
-        eprintln!("ros2 param get {node} {name}: {text}");
-        return text;
-    }
-    unreachable!()
+    let out = ros2_param(&s.venv, &[overlay.as_path()], dir, "get", &[node, name]);
+    let text = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    assert!(
+        out.status.success(),
+        "ros2 param get {node} {name}: {text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    text
 }
 
 /// Messages with `event` received at or after wall time `since` (seconds).

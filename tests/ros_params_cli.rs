@@ -17,7 +17,7 @@ use radae_nav::ros::nodes::{radae::RADAE_PARAMS, safety::SAFETY_PARAMS, sim::SIM
 use radae_nav::ros::params::ParamSpec;
 use ros_support::*;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
 
 const TEST: &str = "ros2_param_cli_sees_every_parameter";
@@ -36,12 +36,9 @@ fn ros2_param_cli_sees_every_parameter() {
 /// One of our nodes on ROS 2 (Fast DDS's service mapping), its log in `dir/NAME.log`.
 fn start(dir: &Path, exe: &str, name: &str, args: &[&str]) -> Peer {
     let log = std::fs::File::create(dir.join(format!("{name}.log"))).unwrap();
-    let mut cmd = Command::new(exe);
-    cmd.env("ROS_VERSION", "2")
-        .env("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-        .args(["--ros-args", "-r", &format!("__node:={name}")])
+    let mut cmd = ros2_node_command(exe, name, None, &[]);
+    cmd.env("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
         .args(args)
-        .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(log);
     Peer::spawn(name, &mut cmd)
@@ -62,18 +59,17 @@ fn start_all(dir: &Path, args: &[(&str, Vec<String>)]) -> Vec<Peer> {
         .collect()
 }
 
-/// `ros2 ARGS` of the genuine venv, to completion.
+/// `ros2 param VERB ...` (`args` starts with "param") of the genuine venv through
+/// `ros_support::ros2_param`: retried when ros2param's wait for the node timed out, 60 s at
+/// most a call (`--no-daemon` is always passed).
 fn ros2(venv: &Path, dir: &Path, args: &[&str]) -> Output {
-    let mut c = ros2_command(venv, "ros2", &[], dir);
-    c.args(args).stdin(Stdio::null());
-    let out = c.output().expect("ros2");
-    println!(
-        "$ ros2 {}\n{}{}",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
+    assert_eq!(args[0], "param", "{args:?}");
+    let rest: Vec<&str> = args[2..]
+        .iter()
+        .copied()
+        .filter(|a| *a != "--no-daemon")
+        .collect();
+    ros2_param(venv, &[], dir, args[1], &rest)
 }
 
 fn text(o: &Output) -> String {

@@ -44,32 +44,11 @@ struct Installs {
     ros1: PathBuf,
 }
 
-/// The cargo target directory (this test binary is target/<profile>/deps/<name>).
-fn target_dir() -> PathBuf {
-    if let Ok(d) = std::env::var("CARGO_TARGET_DIR") {
-        return PathBuf::from(d);
-    }
-    let exe = std::env::current_exe().unwrap();
-    exe.ancestors().nth(3).unwrap().to_path_buf()
-}
-
 /// The install trees scripts/test.sh named, or ones tests/colcon_build.sh makes now (both
 /// builds, no `colcon test`), once per test binary.
 fn installs() -> &'static Installs {
     static INSTALLS: OnceLock<Installs> = OnceLock::new();
     INSTALLS.get_or_init(|| {
-        if let (Ok(r2), Ok(r1)) = (
-            std::env::var("RADAE_ROS2_INSTALL"),
-            std::env::var("RADAE_ROS1_INSTALL"),
-        ) {
-            return Installs {
-                ros2: r2.into(),
-                ros1: r1.into(),
-            };
-        }
-        let base = target_dir().join("ros-tools-msgs-install");
-        let _ = std::fs::remove_dir_all(&base);
-        let (ros2, ros1) = (base.join("ros2"), base.join("ros1"));
         // The features this test was built with, so the binaries cargo leaves in the target
         // directory are the ones the next `cargo test` expects.
         let features = if cfg!(feature = "camera") {
@@ -77,19 +56,11 @@ fn installs() -> &'static Installs {
         } else {
             ""
         };
-        let t = Instant::now();
-        output_ok(
-            Command::new("bash")
-                .arg(manifest_dir().join("tests/colcon_build.sh"))
-                .env("CARGO_TARGET_DIR", target_dir())
-                .env("RADAE_CARGO_FEATURES", features)
-                .env("RADAE_COLCON_ROS2_INSTALL", &ros2)
-                .env("RADAE_COLCON_ROS1_INSTALL", &ros1)
-                .env("RADAE_COLCON_NO_TEST", "1"),
-            "tests/colcon_build.sh (install trees)",
-        );
-        eprintln!("colcon install trees in {:?}", t.elapsed());
-        Installs { ros2, ros1 }
+        let i = colcon_installs("ros-tools-msgs-install", features, true);
+        Installs {
+            ros2: i.ros2,
+            ros1: i.ros1.unwrap(),
+        }
     })
 }
 
@@ -226,28 +197,6 @@ fn ros2_cli_and_rclpy_use_our_typesupport() {
     );
 }
 
-/// A node binary of this build on ROS 2 with the launch_configs/ros2 params file.
-fn ros2_node(exe: &str, name: &str, params: &[&str]) -> Peer {
-    let mut cmd = Command::new(exe);
-    cmd.env("ROS_VERSION", "2")
-        .args([
-            "--ros-args",
-            "-r",
-            &format!("__node:={name}"),
-            "--params-file",
-        ])
-        .arg(
-            manifest_dir()
-                .join("launch_configs/ros2")
-                .join(format!("{name}.yaml")),
-        );
-    for p in params {
-        cmd.args(["-p", p]);
-    }
-    cmd.stdout(Stdio::null()).stderr(Stdio::inherit());
-    Peer::spawn(name, &mut cmd)
-}
-
 fn ros2_inside() {
     let venv = PathBuf::from(std::env::var(ENV_VENV).unwrap());
     let overlay = PathBuf::from(std::env::var(ENV_INSTALL).unwrap()).join("radae_nav");
@@ -272,6 +221,7 @@ fn ros2_inside() {
     let mut sim = ros2_node(
         env!("CARGO_BIN_EXE_sim_node"),
         "sim_node",
+        Some("sim_node.yaml"),
         &[
             "sim_speed:=10.0",
             "lockstep:=true",
@@ -279,17 +229,22 @@ fn ros2_inside() {
             "image_height:=96",
             "seed:=5",
         ],
+        None,
     );
     let mut safety = ros2_node(
         env!("CARGO_BIN_EXE_safety_node"),
         "safety_node",
+        Some("safety_node.yaml"),
         &["use_sim_time:=true"],
+        None,
     );
     let ckpt_param = format!("checkpoint:={}", ckpt.display());
     let mut radae = ros2_node(
         env!("CARGO_BIN_EXE_radae_node"),
         "radae_node",
+        Some("radae_node.yaml"),
         &["use_sim_time:=true", "seed:=5", &ckpt_param],
+        None,
     );
     let node = Node::init_with("msgs_monitor", Backend::Ros2, &["monitor".to_string()])
         .expect("monitor node");

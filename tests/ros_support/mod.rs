@@ -664,3 +664,159 @@ pub fn ros2_command(venv: &Path, program: &str, overlays: &[&Path], log_dir: &Pa
     }
     c
 }
+
+/// A node binary of this build on ROS 2 as `__node:=NAME`, with `params_file` (a file of
+/// launch_configs/ros2, e.g. `sim_node.yaml`) when given and each of `params` as `-p`;
+/// stdin closed. The caller adds arguments and output and spawns it.
+pub fn ros2_node_command(
+    exe: &str,
+    name: &str,
+    params_file: Option<&str>,
+    params: &[&str],
+) -> Command {
+    let mut cmd = Command::new(exe);
+    cmd.env("ROS_VERSION", "2")
+        .args(["--ros-args", "-r", &format!("__node:={name}")])
+        .stdin(Stdio::null());
+    if let Some(f) = params_file {
+        cmd.arg("--params-file")
+            .arg(manifest_dir().join("launch_configs/ros2").join(f));
+    }
+    for p in params {
+        cmd.args(["-p", p]);
+    }
+    cmd
+}
+
+/// [`ros2_node_command`] spawned: its stderr into `log` (or the test's stderr without one),
+/// stdout discarded.
+pub fn ros2_node(
+    exe: &str,
+    name: &str,
+    params_file: Option<&str>,
+    params: &[&str],
+    log: Option<&Path>,
+) -> Peer {
+    let mut cmd = ros2_node_command(exe, name, params_file, params);
+    cmd.stdout(Stdio::null());
+    match log {
+        Some(l) => cmd.stderr(std::fs::File::create(l).unwrap()),
+        None => cmd.stderr(Stdio::inherit()),
+    };
+    Peer::spawn(name, &mut cmd)
+}
+
+/// The cargo target directory (a test binary is target/<profile>/deps/<name>).
+pub fn target_dir() -> PathBuf {
+    if let Ok(d) = std::env::var("CARGO_TARGET_DIR") {
+        return PathBuf::from(d);
+    }
+    let exe = std::env::current_exe().unwrap();
+    exe.ancestors().nth(3).unwrap().to_path_buf()
+}
+
+/// Colcon install bases (each holding `radae_nav/`): ROS 2, and ROS 1 when asked for.
+pub struct ColconInstalls {
+    pub ros2: PathBuf,
+    pub ros1: Option<PathBuf>,
+}
+
+/// The install trees scripts/test.sh built before the tests ($RADAE_ROS2_INSTALL, and
+/// $RADAE_ROS1_INSTALL when `with_ros1`), or ones tests/colcon_build.sh builds now into
+/// target/NAME (no `colcon test`; ROS 2 only unless `with_ros1`) with cargo `features`,
+/// which must be the ones the running tests were built with so the binaries the build
+/// leaves in the shared target directory are the ones the next `cargo test` expects.
+pub fn colcon_installs(name: &str, features: &str, with_ros1: bool) -> ColconInstalls {
+    let r2 = std::env::var("RADAE_ROS2_INSTALL").ok();
+    let r1 = std::env::var("RADAE_ROS1_INSTALL").ok();
+    match (r2, r1) {
+        (Some(r2), Some(r1)) if with_ros1 => {
+            return ColconInstalls {
+                ros2: r2.into(),
+                ros1: Some(r1.into()),
+            }
+        }
+        (Some(r2), _) if !with_ros1 => {
+            return ColconInstalls {
+                ros2: r2.into(),
+                ros1: None,
+            }
+        }
+        _ => {}
+    }
+    let base = target_dir().join(name);
+    let _ = std::fs::remove_dir_all(&base);
+    let mut cmd = Command::new("bash");
+    cmd.arg(manifest_dir().join("tests/colcon_build.sh"))
+        .env("CARGO_TARGET_DIR", target_dir())
+        .env("RADAE_CARGO_FEATURES", features)
+        .env("RADAE_COLCON_NO_TEST", "1");
+    let installs = if with_ros1 {
+        let (ros2, ros1) = (base.join("ros2"), base.join("ros1"));
+        cmd.env("RADAE_COLCON_ROS2_INSTALL", &ros2)
+            .env("RADAE_COLCON_ROS1_INSTALL", &ros1);
+        ColconInstalls {
+            ros2,
+            ros1: Some(ros1),
+        }
+    } else {
+        cmd.env("RADAE_COLCON_ROS2_INSTALL", &base)
+            .env("RADAE_COLCON_ROS2_ONLY", "1");
+        ColconInstalls {
+            ros2: base,
+            ros1: None,
+        }
+    };
+    let t = Instant::now();
+    output_ok(&mut cmd, "tests/colcon_build.sh (install trees)");
+    eprintln!("colcon install trees in {:?}", t.elapsed());
+    installs
+}
+
+/// `ros2 param VERB ARGS` of the venv (the real CLI over rclpy, Fast DDS's request/reply
+/// mapping), `--no-daemon`, with `overlays` (e.g. a colcon install tree), HOME and logs
+/// under `dir`; printed, and returned with its exit status. Each call is a new DDS
+/// participant, and ros2param waits a fixed time for the node's parameter services: on a
+/// loaded machine discovery can take longer, which it reports as "... timed out" (or "Node
+/// not found" for `list`); such an answer is retried (3 tries). `--timeout 10` is passed
+/// where the verb takes it (all but list); each call is limited to 60 s.
+pub fn ros2_param(
+    venv: &Path,
+    overlays: &[&Path],
+    dir: &Path,
+    verb: &str,
+    args: &[&str],
+) -> Output {
+    for attempt in 1..=3 {
+        let mut cmd = ros2_command(venv, "ros2", overlays, &dir.join("cli_log"));
+        cmd.args(["param", verb, "--no-daemon"]);
+        if matches!(
+            verb,
+            "get" | "set" | "describe" | "dump" | "load" | "delete"
+        ) {
+            cmd.args(["--timeout", "10"]);
+        }
+        cmd.args(args)
+            .env("HOME", dir.join("home"))
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        let what = format!("ros2 param {verb} {}", args.join(" "));
+        let out = Peer::spawn(&what, &mut cmd)
+            .wait_output(Duration::from_secs(60))
+            .unwrap_or_else(|| panic!("{what} did not end within 60 s"));
+        let text = format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        println!("$ {what}\n{text}");
+        let no_answer = text.contains("timed out") || text.contains("Node not found");
+        if attempt < 3 && no_answer {
+            eprintln!("{what}: no answer (attempt {attempt}); again");
+            continue;
+        }
+        return out;
+    }
+    unreachable!()
+}
