@@ -143,6 +143,7 @@ fn phase(venv: &Path, mon: &Monitor, dir: &Path, speed: f64, episodes: usize) ->
     );
     sim.wait_event("cmd", Duration::from_secs(30), "a first cmd_vel");
     mon.statuses.drain();
+    mon.episodes.drain();
 
     if speed == 1.0 {
         // What a user types beside the running simulation. Without a daemon each run
