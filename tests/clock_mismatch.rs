@@ -21,7 +21,8 @@ use std::process::Stdio;
 use std::time::Duration;
 
 const TEST_ROS2: &str = "ros2_clock_mismatch_is_diagnosed";
-/// The error must be on /diagnostics within this long of the node's input arriving, s.
+/// The error must be on /diagnostics within this long of the node running with its input
+/// arriving (and its statuses heard), s.
 const WITHIN: f64 = 2.0;
 /// How long the nodes run after their first error: their logs must say it once.
 const LINGER: Duration = Duration::from_secs(4);
@@ -118,8 +119,10 @@ fn wait_errors(listener: &mut JsonLines, nodes: &[&str], timeout: Duration) {
 }
 
 /// The checks on one node: an ERROR naming `use_sim_time` and `expect`, within [`WITHIN`] of
-/// its input's first subscriber (or of the listener discovering its /diagnostics publisher,
-/// if that came later), said once in its log.
+/// the latest of: its input's first subscriber, the listener discovering its /diagnostics
+/// publisher, and its first status (the runner publishes statuses only once the task's
+/// start() returned, and radae_node's start() may wait for a radae/move_command
+/// subscriber before it reads any input); said once in its log.
 fn check(s: &Seen, case: &str, expect: &str) {
     let delay = |t: Option<f64>| {
         s.error
@@ -143,9 +146,10 @@ fn check(s: &Seen, case: &str, expect: &str) {
     assert!(msg.contains(expect), "{case}: `{expect}` in {msg}");
     let from = s.input_from.expect("the simulator saw the node subscribe");
     let from = s.heard_from.map_or(from, |h| h.max(from));
+    let from = s.first_status.map_or(from, |f| f.max(from));
     assert!(
         at - from <= WITHIN,
-        "{case}: {} said it {:.2} s after its input began (and could be heard)",
+        "{case}: {} said it {:.2} s after it ran with its input (and could be heard)",
         s.node,
         at - from
     );
