@@ -124,6 +124,10 @@ fn phase(venv: &Path, mon: &Monitor, dir: &Path, speed: f64, episodes: usize) ->
         .stderr(Stdio::inherit());
     let mut sim = JsonLines::spawn(&format!("ext_sim_ros2 {speed}x"), &mut cmd);
     sim.wait_event("ready", Duration::from_secs(30), "simulator ready");
+    // Episodes the last phase's radae_node (already stopped) published late are not this
+    // phase's. Drained before this phase's nodes start: with discovery still settling, a
+    // move or two can end before the simulator gets its first cmd_vel.
+    mon.episodes.drain();
 
     let safety_log = dir.join(format!("safety_node_{speed}.log"));
     let radae_log = dir.join(format!("radae_node_{speed}.log"));
@@ -143,7 +147,6 @@ fn phase(venv: &Path, mon: &Monitor, dir: &Path, speed: f64, episodes: usize) ->
     );
     sim.wait_event("cmd", Duration::from_secs(30), "a first cmd_vel");
     mon.statuses.drain();
-    mon.episodes.drain();
 
     if speed == 1.0 {
         // What a user types beside the running simulation. Without a daemon each run
