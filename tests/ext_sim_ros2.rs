@@ -150,8 +150,11 @@ fn phase(venv: &Path, mon: &Monitor, dir: &Path, speed: f64, episodes: usize) ->
 
     if speed == 1.0 {
         // What a user types beside the running simulation. Without a daemon each run
-        // discovers afresh (the default half second of spin): a user would type it again.
-        for _ in 0..3 {
+        // discovers afresh (the default half second of spin): a user would type it again,
+        // and on a loaded machine more than three times (one run listed only the test's
+        // own node three times), so it is retried for up to 30 s.
+        let end = Instant::now() + Duration::from_secs(30);
+        while Instant::now() < end {
             let out = output_ok(
                 ros2_command(venv, "ros2", &[], dir).args([
                     "node",
