@@ -137,6 +137,29 @@ fn same_as_ours(
     (e, a)
 }
 
+/// The index in `ours_e` of our subscriber's episode `n`. The echo ends after
+/// [`same_as_ours`] and may have printed a later episode than any our subscriber had then:
+/// keeps collecting from `episodes` for up to 10 s before giving up.
+fn ours_of_episode(
+    episodes: &Subscription<EpisodeResult>,
+    ours_e: &mut Vec<EpisodeResult>,
+    n: u32,
+) -> usize {
+    let end = Instant::now() + Duration::from_secs(10);
+    loop {
+        ours_e.extend(episodes.drain());
+        if let Some(i) = ours_e.iter().position(|m| m.episode == n) {
+            return i;
+        }
+        assert!(
+            Instant::now() < end,
+            "episode {n} of the echo not seen by our subscriber within 10 s (ours: {:?})",
+            ours_e.iter().map(|m| m.episode).collect::<Vec<_>>()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
 fn action_json(m: &NavAction) -> Vec<(&'static str, Value)> {
     let p: Vec<Value> = m
         .probabilities
@@ -315,10 +338,8 @@ fn ros2_inside() {
         serde_yaml_ng::from_str(text.trim_end().trim_end_matches("---").trim_end())
             .unwrap_or_else(|e| panic!("ros2 topic echo printed no YAML message: {e}\n{text}"));
     let n = echoed["episode"].as_u64().expect("episode in the echo") as u32;
-    let mine = ours_e
-        .iter()
-        .find(|m| m.episode == n)
-        .unwrap_or_else(|| panic!("episode {n} of the echo not seen by our subscriber"));
+    let i = ours_of_episode(&episodes, &mut ours_e, n);
+    let mine = &ours_e[i];
     assert_eq!(echoed["move"].as_u64(), Some(u64::from(mine.r#move)));
     assert_eq!(echoed["collided"].as_bool(), Some(mine.collided));
     // L_NW is NaN until a window of 25 episodes is complete: compare bit for bit.
@@ -511,10 +532,8 @@ fn ros1_tools_and_rospy_use_our_genmsg_classes() {
         serde_yaml_ng::from_str(text.trim_end().trim_end_matches("---").trim_end())
             .unwrap_or_else(|e| panic!("rostopic echo printed no YAML message: {e}\n{text}"));
     let n = echoed["episode"].as_u64().expect("episode in the echo") as u32;
-    let mine = ours_e
-        .iter()
-        .find(|m| m.episode == n)
-        .unwrap_or_else(|| panic!("episode {n} of the echo not seen by our subscriber"));
+    let i = ours_of_episode(&episodes, &mut ours_e, n);
+    let mine = &ours_e[i];
     assert_eq!(echoed["move"].as_u64(), Some(u64::from(mine.r#move)));
     assert_eq!(echoed["collided"].as_bool(), Some(mine.collided));
     assert_eq!(
