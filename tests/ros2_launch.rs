@@ -523,10 +523,11 @@ fn robot_inside() {
         "images",
     );
 
-    // Rates over 5 s, by the stamps the drivers gave (a late delivery is not a slow sensor).
+    // Rates over a 5 s window, by the stamps the drivers gave (a late delivery is not a slow
+    // sensor). The peer's lines queue up meanwhile; one pump at the end takes them all.
+    const RATE_WINDOW: f64 = 5.0;
     let from = wall();
-    peer.pump(Duration::from_secs(5));
-    std::thread::sleep(Duration::from_secs(5));
+    std::thread::sleep(Duration::from_secs_f64(RATE_WINDOW));
     peer.pump(Duration::from_millis(100));
     let rate = |event: &str| {
         let m = since(&peer, event, from);
@@ -549,7 +550,7 @@ fn robot_inside() {
     );
     assert!(
         n_scans >= 150 && n_images >= 100,
-        "{n_scans} scans, {n_images} images in 5 s"
+        "{n_scans} scans, {n_images} images in {RATE_WINDOW} s"
     );
     for m in since(&peer, "scan", from) {
         assert_eq!(
