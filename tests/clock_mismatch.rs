@@ -17,11 +17,12 @@ mod ros_support;
 
 use ros_support::*;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::Duration;
 
 const TEST_ROS2: &str = "ros2_clock_mismatch_is_diagnosed";
-/// The error must be on /diagnostics within this long of the node's input arriving, s.
+/// The error must be on /diagnostics within this long of the node running with its input
+/// arriving (and its statuses heard), s.
 const WITHIN: f64 = 2.0;
 /// How long the nodes run after their first error: their logs must say it once.
 const LINGER: Duration = Duration::from_secs(4);
@@ -118,8 +119,10 @@ fn wait_errors(listener: &mut JsonLines, nodes: &[&str], timeout: Duration) {
 }
 
 /// The checks on one node: an ERROR naming `use_sim_time` and `expect`, within [`WITHIN`] of
-/// its input's first subscriber (or of the listener discovering its /diagnostics publisher,
-/// if that came later), said once in its log.
+/// the latest of: its input's first subscriber, the listener discovering its /diagnostics
+/// publisher, and its first status (the runner publishes statuses only once the task's
+/// start() returned, and radae_node's start() may wait for a radae/move_command
+/// subscriber before it reads any input); said once in its log.
 fn check(s: &Seen, case: &str, expect: &str) {
     let delay = |t: Option<f64>| {
         s.error
@@ -143,35 +146,14 @@ fn check(s: &Seen, case: &str, expect: &str) {
     assert!(msg.contains(expect), "{case}: `{expect}` in {msg}");
     let from = s.input_from.expect("the simulator saw the node subscribe");
     let from = s.heard_from.map_or(from, |h| h.max(from));
+    let from = s.first_status.map_or(from, |f| f.max(from));
     assert!(
         at - from <= WITHIN,
-        "{case}: {} said it {:.2} s after its input began (and could be heard)",
+        "{case}: {} said it {:.2} s after it ran with its input (and could be heard)",
         s.node,
         at - from
     );
     assert_eq!(s.log_lines, 1, "{case}: {} logs the mismatch once", s.node);
-}
-
-fn ros2_node(exe: &str, name: &str, params: &[&str], log: &Path) -> Peer {
-    let mut cmd = Command::new(exe);
-    cmd.env("ROS_VERSION", "2")
-        .args([
-            "--ros-args",
-            "-r",
-            &format!("__node:={name}"),
-            "--params-file",
-        ])
-        .arg(
-            manifest_dir()
-                .join("launch_configs/ros2")
-                .join(format!("{name}.yaml")),
-        );
-    for p in params {
-        cmd.args(["-p", p]);
-    }
-    cmd.stdout(Stdio::null())
-        .stderr(std::fs::File::create(log).unwrap());
-    Peer::spawn(name, &mut cmd)
 }
 
 /// One ROS 2 case: the simulator on `clock` beside both nodes with `use_sim_time`.
@@ -192,14 +174,16 @@ fn ros2_case(venv: &Path, dir: &Path, clock: &str, use_sim_time: bool) -> Vec<Se
     let safety = ros2_node(
         env!("CARGO_BIN_EXE_safety_node"),
         "safety_node",
+        Some("safety_node.yaml"),
         &[&param],
-        &logs[0],
+        Some(&logs[0]),
     );
     let radae = ros2_node(
         env!("CARGO_BIN_EXE_radae_node"),
         "radae_node",
+        Some("radae_node.yaml"),
         &[&param],
-        &logs[1],
+        Some(&logs[1]),
     );
     let nodes = ["/safety_node", "/radae_node"];
     wait_errors(&mut sim, &nodes, Duration::from_secs(30));
