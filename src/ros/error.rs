@@ -21,3 +21,21 @@ pub enum RosError {
         msg: String,
     },
 }
+
+/// Why a node could not run.
+#[derive(Debug)]
+pub enum NodeFailure {
+    /// A parameter has the wrong type or fails validation (exit code 2).
+    Config(String),
+    /// Advertising, subscribing or publishing failed (exit code 1).
+    Ros(RosError),
+}
+
+impl From<RosError> for NodeFailure {
+    fn from(e: RosError) -> Self {
+        match e {
+            RosError::Param { .. } => NodeFailure::Config(e.to_string()),
+            other => NodeFailure::Ros(other),
+        }
+    }
+}

@@ -21,6 +21,7 @@
 
 use super::args::Backend;
 use super::backend::{LogLevel, Middleware, Qos};
+use super::error::NodeFailure;
 use super::error::RosError;
 use super::handles::{Publisher, Subscription};
 use super::live::{Check, LiveParams};
@@ -29,7 +30,6 @@ use super::msg::Message;
 use super::params::{exact_value, leaf_params, ParamSpec};
 use super::ros1::Ros1Node;
 use super::ros2::Ros2Node;
-use super::runner::NodeFailure;
 use crate::checked::Validate;
 use serde::de::DeserializeOwned;
 use std::panic::Location;

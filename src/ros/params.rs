@@ -78,7 +78,7 @@ impl SettingsError {
     }
 }
 
-impl From<SettingsError> for super::runner::NodeFailure {
+impl From<SettingsError> for super::error::NodeFailure {
     fn from(e: SettingsError) -> Self {
         super::runner::NodeFailure::Config(e.0)
     }

@@ -281,6 +281,18 @@ pub(crate) fn context() -> Result<Context, RosError> {
     }
 }
 
+/// The minimum level `--ros-args --log-level` asks for (info when not given).
+fn min_log_level(given: Option<&str>) -> Result<LogLevel, RosError> {
+    match given.map(str::to_ascii_lowercase).as_deref() {
+        None | Some("info") => Ok(LogLevel::Info),
+        Some("debug") => Ok(LogLevel::Debug),
+        Some("warn") => Ok(LogLevel::Warn),
+        Some("error") => Ok(LogLevel::Error),
+        Some("fatal") => Ok(LogLevel::Fatal),
+        Some(other) => Err(RosError::Config(format!("unknown log level `{other}`"))),
+    }
+}
+
 impl Ros2Node {
     /// Starts node `name` with the ROS 2 arguments in `args`.
     pub(crate) fn init(name: &str, args: &[String]) -> Result<Self, RosError> {
@@ -296,14 +308,7 @@ impl Ros2Node {
         let base = node_name.unwrap_or_else(|| name.to_string());
         let namespace = namespace.unwrap_or_else(|| "/".to_string());
         let namespace = format!("/{}", namespace.trim_matches('/'));
-        let min_level = match log_level.as_deref().map(str::to_ascii_lowercase).as_deref() {
-            None | Some("info") => LogLevel::Info,
-            Some("debug") => LogLevel::Debug,
-            Some("warn") => LogLevel::Warn,
-            Some("error") => LogLevel::Error,
-            Some("fatal") => LogLevel::Fatal,
-            Some(other) => return Err(RosError::Config(format!("unknown log level `{other}`"))),
-        };
+        let min_level = min_log_level(log_level.as_deref())?;
 
         // The parameters live in ros2-client's parameter store; the services are ours
         // (ros2_params), in the mapping of RMW_IMPLEMENTATION's rmw. The registry refuses sets
@@ -388,23 +393,28 @@ impl Ros2Node {
             _clock_sub: None,
             _context: context,
         };
-        // ros2-client's own sim time listens to /clock typed builtin_interfaces/Time, which
-        // ROS 2 publishers of rosgraph_msgs/Clock never match (and is off, above); follow
-        // /clock here instead, with rclcpp's ClockQoS (best effort, keep last 1).
         if me.use_sim_time() {
-            let clock = Arc::new(Mutex::new(Time::default()));
-            let c = clock.clone();
-            let sub = me.subscribe_with::<super::msg::rosgraph_msgs::Clock>(
-                "/clock",
-                Qos::sensor_data().with_depth(1),
-                Some(Box::new(move |m| {
-                    *c.lock().unwrap_or_else(|e| e.into_inner()) = m.clock
-                })),
-            )?;
-            me.sim_clock = Some(clock);
-            me._clock_sub = Some(sub);
+            me.follow_sim_clock()?;
         }
         Ok(me)
+    }
+
+    /// ros2-client's own sim time listens to /clock typed builtin_interfaces/Time, which
+    /// ROS 2 publishers of rosgraph_msgs/Clock never match (and is off, in `init`): follow
+    /// /clock here instead, with rclcpp's ClockQoS (best effort, keep last 1).
+    fn follow_sim_clock(&mut self) -> Result<(), RosError> {
+        let clock = Arc::new(Mutex::new(Time::default()));
+        let c = clock.clone();
+        let sub = self.subscribe_with::<super::msg::rosgraph_msgs::Clock>(
+            "/clock",
+            Qos::sensor_data().with_depth(1),
+            Some(Box::new(move |m| {
+                *c.lock().unwrap_or_else(|e| e.into_inner()) = m.clock
+            })),
+        )?;
+        self.sim_clock = Some(clock);
+        self._clock_sub = Some(sub);
+        Ok(())
     }
 
     fn lock(&self) -> std::sync::MutexGuard<'_, ros2_client::dds::Node> {

@@ -26,29 +26,12 @@
 
 use super::backend::Qos;
 use super::diagnostics::{self, Dropped};
+pub use super::error::NodeFailure;
 use super::error::RosError;
 use super::handles::Publisher;
 use super::msg::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use super::node::Node;
 use std::time::{Duration, Instant};
-
-/// Why a node could not run.
-#[derive(Debug)]
-pub enum NodeFailure {
-    /// A parameter has the wrong type or fails validation (exit code 2).
-    Config(String),
-    /// Advertising, subscribing or publishing failed (exit code 1).
-    Ros(RosError),
-}
-
-impl From<RosError> for NodeFailure {
-    fn from(e: RosError) -> Self {
-        match e {
-            RosError::Param { .. } => NodeFailure::Config(e.to_string()),
-            other => NodeFailure::Ros(other),
-        }
-    }
-}
 
 /// What the runner lends a task while it runs.
 pub struct Context {
