@@ -200,7 +200,7 @@ fn inside_namespace() {
     );
     assert_eq!(
         get(&venv, dir, "/radae_node", "layers"),
-        "Integer value is: 1"
+        "Integer value is: 3"
     );
     assert_eq!(
         get(&venv, dir, "/radae_node", "seed"),
