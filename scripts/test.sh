@@ -36,7 +36,9 @@ cargo clippy --all-targets --features camera -- -D warnings
 cargo test --features camera --test camera_opencv
 # camera_node itself on ROS 1 (roscore + rospy) and ROS 2 (cyclonedds, in a network namespace);
 # robot.launch under Debian's roslaunch (Hokuyo emulator on a pty, camera_node on a video).
-cargo test --features camera --test camera_node_ros1 --test camera_node_ros2 --test robot_launch_ros1
+# ros2_qos_rclpy again with the camera: camera_node's 640x480 30 Hz frames to genuine rclpy subscribers.
+cargo test --features camera --test camera_node_ros1 --test camera_node_ros2 --test robot_launch_ros1 \
+  --test ros2_qos_rclpy
 cargo test --features camera --test ros2_launch
 df -h . | tail -1 | awk '{print "test.sh: disk free after the tests: " $4}'
 du -sh target 2>/dev/null | awk '{print "test.sh: target/ uses " $1}'
