@@ -18,11 +18,11 @@ DEBS+=(libopencv-dev clang libclang-dev)
 # The nodes' end-to-end tests (tests/nodes_*.rs): roslaunch, rosbag record/info, rostopic hz/echo
 # and rosparam as named packages (ros-core pulls them in today; named so they stay).
 DEBS+=(python3-roslaunch python3-rosbag python3-rostopic python3-rosparam coreutils)
-# `rosbag compress --lz4` for the compressed ROS 1 bags of tests/bag_replay.rs (python3-rosbag
+# `rosbag compress --lz4` for the compressed ROS 1 bags of tests/cli/bag_replay.rs (python3-rosbag
 # pulls it in today; named so it stays).
 DEBS+=(python3-roslz4)
-# camera_node's ROS 1 test subscribes with rospy (tests/ros_support/camera_peer_ros1.py);
-# tests/ext_sim_ros1.rs's simulator is a rospy node (tests/ros_support/ext_sim_ros1.py).
+# camera_node's ROS 1 test subscribes with rospy (tests/support/camera_peer_ros1.py);
+# tests/ros1/ext_sim.rs's simulator is a rospy node (tests/support/ext_sim_ros1.py).
 DEBS+=(python3-rospy)
 # The genuine ROS 2 venv (tests/ros2_venv.sh: rclpy wheels, the `ros2` CLI, rosidl generators)
 # needs Debian's Python 3.11 with venv and headers, and cmake/g++ for rosidl's typesupport; the
@@ -37,20 +37,20 @@ if [ ${#missing[@]} -gt 0 ]; then
   $SUDO apt-get install -y -qq --no-install-recommends -o DPkg::Lock::Timeout=600 "${missing[@]}"
 fi
 
-# PyPI: an independent SCIP 2.0 client, to check the Hokuyo emulator against (tests/scip_hokuyolx.rs).
+# PyPI: an independent SCIP 2.0 client, to check the Hokuyo emulator against (tests/drivers/scip_hokuyolx.rs).
 python3 -c 'import importlib.metadata as m; assert m.version("hokuyolx") == "0.9.0"' 2>/dev/null \
   || python3 -m pip install -q hokuyolx==0.9.0
 # PyPI peers for the python3 on PATH (the tests run that one; RADAE_TEST_PYTHON overrides):
-# rosbags (ROS 2 CDR reference, tests/ros2_cdr.rs) and cyclonedds (independent DDS,
-# tests/ros2_pubsub.rs, tests/nodes_ros2.rs, tests/nodes_input.rs, tests/nodes_params_ros2.rs
-# (rcl_interfaces parameter services), tests/hokuyo_node_ros2.rs,
-# tests/camera_node_ros2.rs).
+# rosbags (ROS 2 CDR reference, tests/ros2/cdr.rs) and cyclonedds (independent DDS,
+# tests/ros2/pubsub.rs, tests/ros2/nodes.rs, tests/ros_tools/nodes_input.rs, tests/ros2/nodes_params.rs
+# (rcl_interfaces parameter services), tests/ros2/hokuyo_node.rs,
+# tests/ros2/camera_node.rs).
 PY="${RADAE_TEST_PYTHON:-python3}"
 if ! "$PY" -c "import rosbags.typesys, cyclonedds" 2>/dev/null; then
   "$PY" -m pip install -q rosbags "cyclonedds==11.0.1" \
     || "$PY" -m pip install -q --break-system-packages rosbags "cyclonedds==11.0.1"
 fi
-# Bags (tests/bag_record.rs, tests/bag_replay.rs): PyPI mcap + mcap-ros2-support (an
+# Bags (tests/cli/bag_record.rs, tests/cli/bag_replay.rs): PyPI mcap + mcap-ros2-support (an
 # independent MCAP reader) and rosbags-convert (from rosbags, above).
 if ! "$PY" -c "import mcap, mcap_ros2" 2>/dev/null; then
   "$PY" -m pip install -q mcap mcap-ros2-support \
@@ -63,14 +63,14 @@ if ! "$PY" -c 'import colcon_core, colcon_ros, colcon_cmake' 2>/dev/null; then
   "$PY" -m pip install -q colcon-common-extensions \
     || "$PY" -m pip install -q --break-system-packages colcon-common-extensions
 fi
-# Node.js >= 20 and npm (tests/bag_foxglove.rs installs Foxglove's npm libraries itself, pinned
+# Node.js >= 20 and npm (tests/cli/bag_foxglove.rs installs Foxglove's npm libraries itself, pinned
 # in tests/js/package-lock.json, into a temporary folder; @foxglove/rosmsg2-serialization 3.1
 # needs Node 20). Debian bookworm's nodejs is 18: use that only if there is none at all.
 if ! command -v npm >/dev/null || ! command -v node >/dev/null; then
   $SUDO apt-get install -y -qq --no-install-recommends -o DPkg::Lock::Timeout=600 nodejs npm
 fi
 node_major=$(node -p 'process.versions.node.split(".")[0]')
-[ "$node_major" -ge 20 ] || echo "install-test-deps: WARNING: Node.js $(node --version) is older than 20; tests/bag_foxglove.rs needs 20" >&2
+[ "$node_major" -ge 20 ] || echo "install-test-deps: WARNING: Node.js $(node --version) is older than 20; tests/cli/bag_foxglove.rs needs 20" >&2
 # ROS 2 Jazzy's own rclpy, rcl, rmw_fastrtps_cpp, `ros2` CLI and rosidl, in a venv
 # ($RADAE_ROS2_VENV, default /opt/radae_nav/ros2-jazzy): the genuine ROS 2 peer of the tests.
 # It needs the vendored ros2-cli folder of the test machine (tests/ros2_venv.sh). Without it

@@ -21,8 +21,8 @@ python3 scripts/layout_check.py
 # Slow (a cargo build of the package inside two colcon workspaces, ament_cmake + rosidl and
 # catkin + message_generation): run once, reusing target/, with the camera feature the camera
 # tests below build anyway. Its install trees are kept for the tests that use our message
-# bindings as other ROS nodes and tools do (tests/ros_tools_msgs.rs) and for
-# tests/ros2_launch.rs: ROS 2's own `ros2 launch` runs our launch files over the ROS 2 tree.
+# bindings as other ROS nodes and tools do (tests/ros_tools/msgs.rs) and for
+# tests/ros_tools/ros2_launch.rs: ROS 2's own `ros2 launch` runs our launch files over the ROS 2 tree.
 ROS2_INSTALL="$(mktemp -d /tmp/radae-ros2-install.XXXXXX)"
 ROS1_INSTALL="$(mktemp -d /tmp/radae-ros1-install.XXXXXX)"
 trap 'rm -rf "$ROS2_INSTALL" "$ROS1_INSTALL"' EXIT
@@ -31,14 +31,14 @@ RADAE_CARGO_FEATURES=camera RADAE_COLCON_ROS2_INSTALL="$ROS2_INSTALL" \
 export RADAE_ROS2_INSTALL="$ROS2_INSTALL" RADAE_ROS1_INSTALL="$ROS1_INSTALL"
 cargo test --all-targets
 cargo test --doc
-# Camera capture over OpenCV (feature camera; libopencv-dev from install-test-deps.sh).
+# With the camera feature (libopencv-dev from install-test-deps.sh): capture over OpenCV;
+# camera_node on ROS 1 (roscore + rospy) and ROS 2 (cyclonedds, in a network namespace);
+# robot.launch under Debian's roslaunch (Hokuyo emulator on a pty, camera_node on a video);
+# qos_rclpy again with the camera (camera_node's 640x480 30 Hz frames to genuine rclpy
+# subscribers); ROS 2's own `ros2 launch` of our launch files over the ROS 2 install tree.
+# One at a time: the frame-rate checks measure delivery, which a second test beside them starves.
 cargo clippy --all-targets --features camera -- -D warnings
-cargo test --features camera --test camera_opencv
-# camera_node itself on ROS 1 (roscore + rospy) and ROS 2 (cyclonedds, in a network namespace);
-# robot.launch under Debian's roslaunch (Hokuyo emulator on a pty, camera_node on a video).
-# ros2_qos_rclpy again with the camera: camera_node's 640x480 30 Hz frames to genuine rclpy subscribers.
-cargo test --features camera --test camera_node_ros1 --test camera_node_ros2 --test robot_launch_ros1 \
-  --test ros2_qos_rclpy
-cargo test --features camera --test ros2_launch
+cargo test --features camera --test drivers --test ros1 --test ros2 --test ros_tools -- --test-threads=1 \
+  camera_opencv:: camera_node:: robot_launch:: qos_rclpy:: ros2_launch::
 df -h . | tail -1 | awk '{print "test.sh: disk free after the tests: " $4}'
 du -sh target 2>/dev/null | awk '{print "test.sh: target/ uses " $1}'

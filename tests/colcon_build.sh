@@ -13,7 +13,7 @@
 #   ROS_VERSION=1: catkin via colcon + Debian catkin and message_generation -> after sourcing
 #                  install/setup.bash, `rospack find radae_nav`, `rosrun radae_nav radae-nav`
 #                  and `rosmsg show radae_nav/...` work, /usr/bin/python3 imports radae_nav.msg
-#                  with the md5sums genmsg computes from msg/ (the ones tests/ros1_md5.rs holds
+#                  with the md5sums genmsg computes from msg/ (the ones tests/ros1/md5.rs holds
 #                  our Rust messages to), and a C++ program built on the installed gencpp
 #                  headers serializes and reads back a message with that md5sum.
 #
@@ -25,10 +25,10 @@
 # (default: this checkout's target/) is shared by both builds so dependencies build once;
 # RADAE_COLCON_PROFILE picks the cargo profile (default dev, to reuse the debug build);
 # RADAE_CARGO_FEATURES the cargo features of both builds (scripts/test.sh: camera, which
-# tests/ros2_launch.rs needs and the earlier camera tests already built).
+# tests/ros_tools/ros2_launch.rs needs and the earlier camera tests already built).
 #
 # RADAE_COLCON_ROS2_INSTALL=DIR copies the ROS 2 install base (DIR/radae_nav/...) to DIR for
-# tests/ros2_launch.rs and tests/ros_tools_msgs.rs; with RADAE_COLCON_ROS2_ONLY=1 the script
+# tests/ros_tools/ros2_launch.rs and tests/ros_tools/msgs.rs; with RADAE_COLCON_ROS2_ONLY=1 the script
 # stops there. RADAE_COLCON_ROS1_INSTALL=DIR does the same with the ROS 1 install base (its
 # setup.bash names the original path: set PYTHONPATH, ROS_PACKAGE_PATH, CMAKE_PREFIX_PATH
 # to DIR/radae_nav instead). RADAE_COLCON_NO_TEST=1 skips the `colcon test` runs.
@@ -222,7 +222,7 @@ for m in $MSGS; do
   [ -f "$I1/include/radae_nav/$m.h" ] || fail "ROS 1: gencpp header include/radae_nav/$m.h missing"
   [ -f "$I1/lib/python3/dist-packages/radae_nav/msg/_$m.py" ] || fail "ROS 1: genpy class _$m.py missing"
 done
-# The reference md5sums: genmsg's own computation over msg/, which tests/ros1_md5.rs holds
+# The reference md5sums: genmsg's own computation over msg/, which tests/ros1/md5.rs holds
 # the Rust nodes' messages to.
 ref=$(/usr/bin/python3 - "$SRC/msg" $MSGS <<'PY'
 import sys, genmsg, genmsg.msg_loader, genmsg.gentools

@@ -1,5 +1,5 @@
 # sim_node defaults (ROS 1: loaded into ~ by the .launch files). Keep in step with
-# ../ros2/sim_node.yaml (tests/launch_configs.rs compares them).
+# ../ros2/sim_node.yaml (tests/ros_tools/launch_configs.rs compares them).
 world: indoor
 start: 0
 seed: 1

@@ -221,7 +221,7 @@ mod tests {
 
     /// A bag as rosbag writes one: header, one uncompressed chunk (connection + 2 messages
     /// out of time order), index with the connection again and the chunk's info. The
-    /// Debian-written bags, compressed too, are read in tests/bag_replay.rs.
+    /// Debian-written bags, compressed too, are read in tests/cli/bag_replay.rs.
     fn tiny_bag() -> Vec<u8> {
         let conn_data = [
             field("topic", b"/chatter"),

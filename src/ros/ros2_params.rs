@@ -12,7 +12,7 @@
 //! ros2-client's Cyclone wrapper reads the header's seq as two 32-bit halves (high first),
 //! so the number inside Rust is not rmw's seq (rmw's 1, bytes `01 00 .. 00`, becomes 2^32);
 //! it writes the halves back the same way, so the bytes round-trip unchanged, and nothing
-//! here reads the number (tests/params_rmw_ros2.rs checks the bytes on the wire).
+//! here reads the number (tests/ros2/params_rmw.rs checks the bytes on the wire).
 //!
 //! Not done, because RustDDS 0.15 always announces empty USER_DATA for its endpoints and has
 //! no API to set it: rmw_cyclonedds' `serviceid=...;` on the rq reader and rr writer. Its

@@ -15,7 +15,7 @@
 
 /// Data stamped further than this from the clock, s, is on another clock. Delivery latency
 /// is milliseconds of wall time, a second of sim time only for a simulator 30 times faster
-/// than real time with 35 ms of latency (tests/ext_sim_ros1.rs runs 10x with 5-35 ms);
+/// than real time with 35 ms of latency (tests/ros1/ext_sim.rs runs 10x with 5-35 ms);
 /// clocks that disagree are seconds since 1970 against seconds since a simulation began.
 pub const CLOCK_SKEW_LIMIT: f64 = 5.0;
 

@@ -1,6 +1,6 @@
 // Decodes every message of an MCAP file as Foxglove does, with Foxglove's own MIT libraries
 // (versions pinned in package.json / package-lock.json beside this file), for
-// tests/bag_foxglove.rs:
+// tests/cli/bag_foxglove.rs:
 //
 //   node foxglove_decode.mjs FILE.mcap [TOPIC=DEFINITION ...]
 //

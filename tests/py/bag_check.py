@@ -1,4 +1,4 @@
-"""Independent readers for tests/bag_record.rs: PyPI rosbags and mcap, not our code.
+"""Independent readers for tests/cli/bag_record.rs: PyPI rosbags and mcap, not our code.
 
   bag_check.py rosbags DIR N      read the rosbag2 directory with rosbags; check N messages of
                                   each topic with the values bag_peer.py sent

@@ -1,10 +1,10 @@
-"""Independent ROS 2 publisher for tests/bag_record.rs, on PyPI cyclonedds (not RustDDS).
+"""Independent ROS 2 publisher for tests/cli/bag_record.rs, on PyPI cyclonedds (not RustDDS).
 
 Publishes /radae/action (radae_nav/NavAction, episode i, probabilities [i/100, 0.5, 1 - i/100])
 and /camera/image_raw (sensor_msgs/Image 32x24 rgb8, byte k of message i = (i + k) % 256,
 stamp sec = i) and /chatter (std_msgs/String `hello i`) with reliable QoS, `count` of each every `period` seconds, once a recorder
 has matched both writers (or after `wait` seconds). argv: count period wait [scan].
-With `scan` (tests/bag_foxglove.rs) it also publishes /scan (sensor_msgs/LaserScan, stamp sec = i,
+With `scan` (tests/cli/bag_foxglove.rs) it also publishes /scan (sensor_msgs/LaserScan, stamp sec = i,
 181 beams, range k of message i = 0.5 + 0.01 * ((i + k) % 100) except inf at 0 and nan at 1)."""
 import signal
 import os
@@ -18,7 +18,7 @@ from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "ros_support"))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "support"))
 from ros2_types import Time, Header, NavAction, String, Image, LaserScan  # noqa: E402
 
 

@@ -1,4 +1,4 @@
-"""Independent readers for tests/experiment_record.rs: PyPI rosbags and mcap, not our code.
+"""Independent readers for tests/cli/experiment_record.rs: PyPI rosbags and mcap, not our code.
 
   experiment_bag_check.py DIR     read the rosbag2 bag of an experiment run in full with
                                   rosbags (our types registered from the bag's own schemas,

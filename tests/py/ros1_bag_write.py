@@ -1,4 +1,4 @@
-"""Writes a ROS 1 bag with Debian's rosbag (the real ROS 1 writer) for tests/bag_replay.rs:
+"""Writes a ROS 1 bag with Debian's rosbag (the real ROS 1 writer) for tests/cli/bag_replay.rs:
 `count` radae_nav/NavAction messages on /radae/action (episode i, move i % 3, probabilities
 [i/100, 0.5, 1 - i/100], stamp sec i) and a std_msgs/String. argv: out.bag count compression
 (none, bz2 or lz4). Needs the genpy classes of radae_nav on PYTHONPATH."""
