@@ -94,7 +94,7 @@ fn ros1_image_sequence_plugged_in_late_plays_every_frame() {
         &mut peer,
         "camera_node",
         "diagnostics of the missing sequence",
-        |d| d["level"] == 2 && d["values"]["open failures"].as_str() != Some("0"),
+        |d| d["level"] == 2 && d["values"]["open_failures"].as_str() != Some("0"),
     );
     assert!(d["message"].as_str().unwrap().contains("no camera"), "{d}");
     let end = Instant::now() + Duration::from_secs(10);
@@ -124,8 +124,8 @@ fn ros1_image_sequence_plugged_in_late_plays_every_frame() {
     peer.pump(Duration::from_millis(500));
     let played = t0.elapsed();
     assert_eq!(d["values"]["frames"], N.to_string(), "{d}");
-    assert_eq!(d["values"]["dropped frames"], "0", "{d}");
-    assert_eq!(d["values"]["invalid frames"], "0", "{d}");
+    assert_eq!(d["values"]["dropped_frames"], "0", "{d}");
+    assert_eq!(d["values"]["invalid_frames"], "0", "{d}");
     assert_eq!(d["values"]["opens"], "1", "{d}");
     let stamps = check_images(&peer, 0, N, 0, "test_camera", 0);
     let info = peer.events("info")[0].clone();
@@ -189,8 +189,8 @@ fn ros1_video_file_every_frame_after_connection() {
     );
     peer.pump(Duration::from_millis(500));
     assert_eq!(d["values"]["frames"], N.to_string(), "{d}");
-    assert_eq!(d["values"]["dropped frames"], "0", "{d}");
-    assert_eq!(d["values"]["invalid frames"], "0", "{d}");
+    assert_eq!(d["values"]["dropped_frames"], "0", "{d}");
+    assert_eq!(d["values"]["invalid_frames"], "0", "{d}");
     // Frames published before rospy had connected are not delivered (no latching on an
     // image topic): the rest must all arrive.
     let images = peer.events("image");
@@ -261,7 +261,7 @@ fn ros1_bad_devices_are_reported_and_retried() {
         let mut node = camera_node(&core, name, &params, &log);
         peer.seen.clear();
         let d = wait_diag(&mut peer, name, "open failures on /diagnostics", |d| {
-            d["values"]["open failures"]
+            d["values"]["open_failures"]
                 .as_str()
                 .and_then(|v| v.parse::<u32>().ok())
                 .is_some_and(|n| n >= 3)
@@ -269,7 +269,7 @@ fn ros1_bad_devices_are_reported_and_retried() {
         assert_eq!(d["level"], 2, "{d}");
         assert!(
             d["message"].as_str().unwrap().contains("no camera")
-                && d["values"]["last error"].as_str().unwrap().contains(needle),
+                && d["values"]["last_error"].as_str().unwrap().contains(needle),
             "{d}"
         );
         assert_eq!(d["values"]["frames"], "0", "{d}");
@@ -278,7 +278,7 @@ fn ros1_bad_devices_are_reported_and_retried() {
         let errors = text.lines().filter(|l| l.contains("retrying")).count();
         eprintln!(
             "{params:?}: {} open failures, logged {errors} time(s): {}",
-            d["values"]["open failures"], d["values"]["last error"]
+            d["values"]["open_failures"], d["values"]["last_error"]
         );
         assert!(text.contains(needle), "the error should say why:\n{text}");
         assert_eq!(

@@ -114,8 +114,8 @@ fn inside_namespace() {
     });
     p.pump(Duration::from_millis(1000));
     assert_eq!(d["values"]["frames"], N.to_string(), "{d}");
-    assert_eq!(d["values"]["dropped frames"], "0", "{d}");
-    assert_eq!(d["values"]["invalid frames"], "0", "{d}");
+    assert_eq!(d["values"]["dropped_frames"], "0", "{d}");
+    assert_eq!(d["values"]["invalid_frames"], "0", "{d}");
     // Frames published before discovery matched the peer are not delivered (volatile
     // durability, as for any ROS 2 sensor topic): all later ones must arrive.
     let first = first_index(&p);
@@ -153,7 +153,7 @@ fn inside_namespace() {
     );
     p.wait_event("matched", Duration::from_secs(30), "camera topics matched");
     let d = wait_diag(&mut p, "camera_seq", "the missing sequence reported", |d| {
-        d["level"] == 2 && d["values"]["open failures"].as_str() != Some("0")
+        d["level"] == 2 && d["values"]["open_failures"].as_str() != Some("0")
     });
     assert!(d["message"].as_str().unwrap().contains("no camera"), "{d}");
     assert!(p.events("image").is_empty());

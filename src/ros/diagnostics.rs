@@ -60,18 +60,13 @@ impl StatusBuilder {
         self
     }
 
-    /// Adds `key` = `value` (formatted with `Display`).
-    pub fn add(&mut self, key: &str, value: impl Display) -> &mut Self {
+    /// Adds `key` = `value` (formatted with `Display`). Keys are snake_case, as the nodes'
+    /// parameter names are: a key reads the same in `rostopic echo`, in a test and in code.
+    pub fn with(mut self, key: &str, value: impl Display) -> Self {
         self.status.values.push(KeyValue {
             key: key.to_string(),
             value: value.to_string(),
         });
-        self
-    }
-
-    /// [`StatusBuilder::add`] for chaining by value.
-    pub fn with(mut self, key: &str, value: impl Display) -> Self {
-        self.add(key, value);
         self
     }
 
@@ -202,9 +197,12 @@ mod tests {
 
     #[test]
     fn statuses_keep_their_order_and_levels() {
-        let mut b = StatusBuilder::new("/n: part", Level::Warn, "2 dropped").hardware_id("h");
-        b.add("a", 1).add("b", "x");
-        let s = b.with("c", 2.5).build();
+        let s = StatusBuilder::new("/n: part", Level::Warn, "2 dropped")
+            .hardware_id("h")
+            .with("a", 1)
+            .with("b", "x")
+            .with("c", 2.5)
+            .build();
         assert_eq!(s.level, DiagnosticStatus::WARN);
         assert_eq!((s.name.as_str(), s.hardware_id.as_str()), ("/n: part", "h"));
         let kv: Vec<_> = s.values.iter().map(|v| (&*v.key, &*v.value)).collect();

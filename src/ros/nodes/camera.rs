@@ -390,20 +390,21 @@ fn status(node: &Node, driver: &CameraDriver) -> DiagnosticStatus {
         ),
     };
     let name = format!("{}: camera", node.name().trim_start_matches('/'));
-    let mut b = StatusBuilder::new(name, level, message).hardware_id(driver.describe());
-    b.add("state", format!("{:?}", driver.state()))
-        .add("source", driver.describe())
-        .add("frames", s.frames)
-        .add("dropped frames", s.dropped)
-        .add("invalid frames", s.invalid)
-        .add("opens", s.opens)
-        .add("open failures", s.open_failures)
-        .add("lost", s.lost);
+    let mut b = StatusBuilder::new(name, level, message)
+        .hardware_id(driver.describe())
+        .with("state", format!("{:?}", driver.state()))
+        .with("source", driver.describe())
+        .with("frames", s.frames)
+        .with("dropped_frames", s.dropped)
+        .with("invalid_frames", s.invalid)
+        .with("opens", s.opens)
+        .with("open_failures", s.open_failures)
+        .with("lost", s.lost);
     if let Some((w, h)) = driver.stream_size() {
-        b.add("size", format!("{w}x{h}"));
+        b = b.with("size", format!("{w}x{h}"));
     }
     if let Some(e) = &s.last_error {
-        b.add("last error", e);
+        b = b.with("last_error", e);
     }
     b.build()
 }

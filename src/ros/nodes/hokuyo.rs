@@ -326,40 +326,41 @@ fn status(node: &Node, d: &Diagnostics, frame_id: &str) -> DiagnosticStatus {
         ),
     };
     let name = format!("{}: Hokuyo laser", node.name().trim_start_matches('/'));
-    let mut b = StatusBuilder::new(name, level, message);
-    b.add("connection", format!("{:?}", d.state))
-        .add("link", &d.link)
-        .add("frame_id", frame_id)
-        .add("scan rate (Hz)", format!("{:.2}", d.scan_rate_hz))
-        .add("scans", d.scans)
-        .add("corrupted scans", d.corrupted)
-        .add("dropped scans", d.missed)
-        .add("stale frames", d.stale_frames)
-        .add("error statuses", d.error_statuses)
-        .add("timeouts", d.timeouts)
-        .add("connections", d.connections)
-        .add("connect failures", d.connect_failures)
-        .add("clock drift (ppm)", format!("{:.1}", d.clock_drift_ppm))
-        .add("latency (s)", format!("{:.4}", d.latency_s));
+    let mut b = StatusBuilder::new(name, level, message)
+        .with("connection", format!("{:?}", d.state))
+        .with("link", &d.link)
+        .with("frame_id", frame_id)
+        .with("scan_rate_hz", format!("{:.2}", d.scan_rate_hz))
+        .with("scans", d.scans)
+        .with("corrupted_scans", d.corrupted)
+        .with("dropped_scans", d.missed)
+        .with("stale_frames", d.stale_frames)
+        .with("error_statuses", d.error_statuses)
+        .with("timeouts", d.timeouts)
+        .with("connections", d.connections)
+        .with("connect_failures", d.connect_failures)
+        .with("clock_drift_ppm", format!("{:.1}", d.clock_drift_ppm))
+        .with("latency_s", format!("{:.4}", d.latency_s));
     let mut hardware_id = d.link.clone();
     if let Some(i) = &d.identity {
-        b.add("vendor", &i.vendor)
-            .add("product", &i.product)
-            .add("firmware", &i.firmware)
-            .add("protocol", &i.protocol)
-            .add("serial", &i.serial);
+        b = b
+            .with("vendor", &i.vendor)
+            .with("product", &i.product)
+            .with("firmware", &i.firmware)
+            .with("protocol", &i.protocol)
+            .with("serial", &i.serial);
         if !i.serial.is_empty() {
             hardware_id = i.serial.clone();
         }
     }
     if let Some(p) = &d.params {
-        b.add("model", &p.model);
+        b = b.with("model", &p.model);
     }
     if d.intensity_unavailable {
-        b.add("intensity", "unavailable on this model");
+        b = b.with("intensity", "unavailable on this model");
     }
     if let Some(e) = &d.last_error {
-        b.add("last error", e);
+        b = b.with("last_error", e);
     }
     b.hardware_id(hardware_id).build()
 }
