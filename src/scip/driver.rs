@@ -18,11 +18,24 @@ use super::params::{DeviceIdentity, SensorParams};
 use super::transport::{Connector, SerialConnector, TcpConnector, Transport};
 use crate::checked::Validate;
 use crate::sensors::LaserScan;
+use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
+use std::ops::RangeInclusive;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-/// Driver parameters, named as urg_node's where the meaning is the same.
-#[derive(Debug, Clone, PartialEq)]
+/// The `skip` values MD/MS accept (spec, "MD/MS command").
+pub const SKIP_RANGE: RangeInclusive<u8> = 0..=9;
+/// The `cluster` values we accept: the spec's 0..=99 but 0, which means 1.
+pub const CLUSTER_RANGE: RangeInclusive<u8> = 1..=99;
+/// The shortest `scan_timeout`: below it a slow device would reconnect between scans.
+pub const MIN_SCAN_TIMEOUT: Duration = Duration::from_millis(100);
+
+/// Driver parameters, named as urg_node's where the meaning is the same. Its serde form is
+/// what hokuyo_node's parameters flatten: the fields by name, missing ones at their default.
+/// The times are left out of it: the node takes `scan_timeout` in seconds and checks it as it
+/// checks every time parameter, and the backoffs are not parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct DriverConfig {
     /// Serial device (used when `ip_address` is empty). urg_node default /dev/ttyACM0.
     pub serial_port: String,
@@ -51,10 +64,13 @@ pub struct DriverConfig {
     pub error_limit: u32,
     /// No valid scan for this long: reconnect. Default 1 s; never less than three scan
     /// intervals of the device at hand.
+    #[serde(skip)]
     pub scan_timeout: Duration,
     /// First reconnect delay; doubles on each failure up to `reconnect_backoff_max`.
+    #[serde(skip)]
     pub reconnect_backoff_min: Duration,
     /// Longest reconnect delay (bounds how late we notice the device is back).
+    #[serde(skip)]
     pub reconnect_backoff_max: Duration,
 }
 
@@ -121,16 +137,16 @@ impl Validate for DriverConfig {
         if self.angle_min > self.angle_max {
             return bad("angle_min", "must be <= angle_max");
         }
-        if self.skip > 9 {
+        if !SKIP_RANGE.contains(&self.skip) {
             return bad("skip", "must be 0..=9");
         }
-        if !(1..=99).contains(&self.cluster) {
+        if !CLUSTER_RANGE.contains(&self.cluster) {
             return bad("cluster", "must be 1..=99");
         }
         if self.error_limit == 0 {
             return bad("error_limit", "must be >= 1");
         }
-        if self.scan_timeout < Duration::from_millis(100) {
+        if self.scan_timeout < MIN_SCAN_TIMEOUT {
             return bad("scan_timeout", "must be >= 100 ms");
         }
         if self.reconnect_backoff_min.is_zero()

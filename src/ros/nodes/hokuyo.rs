@@ -12,7 +12,7 @@ use crate::ros::msg::sensor_msgs::LaserScan;
 use crate::ros::node::Node;
 use crate::ros::params::{period, spec, ParamSpec, Range, SettingsError, NON_NEGATIVE};
 use crate::ros::runner::{warn_sparsely, Context, NodeFailure as Failure, NodeTask};
-use crate::scip::driver::ValidDriverConfig;
+use crate::scip::driver::{ValidDriverConfig, CLUSTER_RANGE, MIN_SCAN_TIMEOUT, SKIP_RANGE};
 use crate::scip::{ConnectionState, Diagnostics, Driver, DriverConfig};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -23,35 +23,15 @@ use std::time::Duration;
 /// How long one driver call may wait for a scan before the loop checks for shutdown.
 const PUMP: Duration = Duration::from_millis(100);
 
-/// hokuyo_node's parameters: urg_node's names and defaults ([`DriverConfig`]'s), and the
-/// diagnostics period.
+/// hokuyo_node's parameters: the driver's configuration (urg_node's names and defaults, its
+/// fields at the top level as `-p cluster:=2` names them), its scan timeout in seconds, and
+/// the diagnostics period.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HokuyoParams {
-    /// Serial device (used when `ip_address` is empty).
-    pub serial_port: String,
-    /// Serial bit rate.
-    pub serial_baud: u32,
-    /// Ethernet models: the sensor's address; empty means serial.
-    pub ip_address: String,
-    /// Ethernet port.
-    pub ip_port: u16,
-    /// TF frame of the scans.
-    pub laser_frame_id: String,
-    /// First angle to measure, rad.
-    pub angle_min: f64,
-    /// Last angle, rad.
-    pub angle_max: f64,
-    /// Ask for intensities.
-    pub publish_intensity: bool,
-    /// Scans the device skips between two sent ones.
-    pub skip: u8,
-    /// Adjacent steps grouped into one range.
-    pub cluster: u8,
-    /// Calibrate device time against host time at each connection.
-    pub calibrate_time: bool,
-    /// Consecutive errors tolerated before reconnecting.
-    pub error_limit: u32,
-    /// No valid scan for this long: reconnect, s.
+    /// The driver ([`DriverConfig`]), but for its times.
+    #[serde(flatten)]
+    pub driver: DriverConfig,
+    /// No valid scan for this long: reconnect, s ([`DriverConfig::scan_timeout`]).
     pub scan_timeout: f64,
     /// Period of the /diagnostics status, s.
     pub diagnostics_period: f64,
@@ -59,21 +39,10 @@ pub struct HokuyoParams {
 
 impl Default for HokuyoParams {
     fn default() -> Self {
-        let d = DriverConfig::default();
+        let driver = DriverConfig::default();
         HokuyoParams {
-            serial_port: d.serial_port,
-            serial_baud: d.serial_baud,
-            ip_address: d.ip_address,
-            ip_port: d.ip_port,
-            laser_frame_id: d.laser_frame_id,
-            angle_min: d.angle_min,
-            angle_max: d.angle_max,
-            publish_intensity: d.publish_intensity,
-            skip: d.skip,
-            cluster: d.cluster,
-            calibrate_time: d.calibrate_time,
-            error_limit: d.error_limit,
-            scan_timeout: d.scan_timeout.as_secs_f64(),
+            scan_timeout: driver.scan_timeout.as_secs_f64(),
+            driver,
             diagnostics_period: 1.0,
         }
     }
@@ -88,20 +57,8 @@ impl Validate for HokuyoParams {
         let scan_timeout = period("scan_timeout", self.scan_timeout)?;
         let diagnostics_period = period("diagnostics_period", self.diagnostics_period)?;
         let cfg = DriverConfig {
-            serial_port: self.serial_port,
-            serial_baud: self.serial_baud,
-            ip_address: self.ip_address,
-            ip_port: self.ip_port,
-            laser_frame_id: self.laser_frame_id,
-            angle_min: self.angle_min,
-            angle_max: self.angle_max,
-            publish_intensity: self.publish_intensity,
-            skip: self.skip,
-            cluster: self.cluster,
-            calibrate_time: self.calibrate_time,
-            error_limit: self.error_limit,
             scan_timeout,
-            ..DriverConfig::default()
+            ..self.driver
         }
         .validate()
         .map_err(|e| SettingsError::new(e.to_string()))?;
@@ -150,12 +107,12 @@ pub const HOKUYO_PARAMS: &[ParamSpec] = &[
     spec(
         "skip",
         "Scans the device skips between two sent ones; 0 to 9",
-        Range::Int(0, 9),
+        Range::Int(*SKIP_RANGE.start() as i64, *SKIP_RANGE.end() as i64),
     ),
     spec(
         "cluster",
         "Adjacent steps grouped into one range; 1 to 99",
-        Range::Int(1, 99),
+        Range::Int(*CLUSTER_RANGE.start() as i64, *CLUSTER_RANGE.end() as i64),
     ),
     spec(
         "calibrate_time",
@@ -170,7 +127,7 @@ pub const HOKUYO_PARAMS: &[ParamSpec] = &[
     spec(
         "scan_timeout",
         "No valid scan for this long: reconnect, s; >= 0.1",
-        Range::Float(0.1, f64::MAX),
+        Range::Float(MIN_SCAN_TIMEOUT.as_secs_f64(), f64::MAX),
     ),
     spec(
         "diagnostics_period",
@@ -377,11 +334,36 @@ mod tests {
             Vec::<String>::new()
         );
         assert!(p.validate().is_ok());
-        let bad = HokuyoParams {
-            cluster: 0,
-            ..HokuyoParams::default()
-        };
+        let mut bad = HokuyoParams::default();
+        bad.driver.cluster = 0;
         assert!(bad.validate().unwrap_err().to_string().contains("cluster"));
+    }
+
+    #[test]
+    fn the_driver_fields_are_parameters_at_the_top_level() {
+        let p = HokuyoParams::default();
+        let v = crate::ros::params::exact_value(&p).unwrap();
+        let mut names: Vec<String> = crate::ros::params::leaf_params(&v)
+            .into_iter()
+            .map(|(n, _)| n)
+            .collect();
+        let mut specs: Vec<String> = HOKUYO_PARAMS.iter().map(|s| s.name.into()).collect();
+        names.sort();
+        specs.sort();
+        assert_eq!(names, specs);
+        assert_eq!(v["scan_timeout"], serde_json::json!(1.0));
+        // An override reaches the driver; the rest keep the driver's defaults.
+        let mut v = v;
+        v["cluster"] = serde_json::json!(3);
+        v["scan_timeout"] = serde_json::json!(0.5);
+        let q: HokuyoParams = serde_json::from_value(v).unwrap();
+        assert_eq!(q.driver.cluster, 3);
+        let (cfg, _) = q.validate().unwrap();
+        assert_eq!(cfg.scan_timeout, Duration::from_millis(500));
+        assert_eq!(
+            cfg.reconnect_backoff_max,
+            DriverConfig::default().reconnect_backoff_max
+        );
     }
 
     #[test]
