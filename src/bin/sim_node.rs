@@ -4,7 +4,9 @@
 //! Publishes `scan` (sensor_msgs/LaserScan, every step), `odom` (nav_msgs/Odometry),
 //! `/tf` (odom -> base_link), `/tf_static` (base_link -> laser, base_link -> camera),
 //! `camera/image_raw` and `camera/camera_info` (at `camera_rate`), `/clock` (with
-//! `publish_clock`), and `/diagnostics` with the ground truth (contacts, clearance, pose).
+//! `publish_clock`), and `/diagnostics`: the ground truth (contacts, clearance, pose) once a
+//! simulated second and the simulator's status (step, sim time, messages dropped, unknown
+//! parameters) once a wall second.
 //! Subscribes `cmd_vel` (geometry_msgs/Twist).
 //!
 //! Parameters: `world` (built-in name or JSON file), `start` (0-based start location),

@@ -6,9 +6,11 @@ use crate::checked::Validate;
 use crate::geometry::{Pose2D, Twist};
 use crate::ros::backend::Qos;
 use crate::ros::convert;
+use crate::ros::diagnostics::{Level, StatusBuilder};
 use crate::ros::error::RosError;
 use crate::ros::handles::{Publisher, Subscription};
 use crate::ros::msg::builtin_interfaces::Time;
+use crate::ros::msg::diagnostic_msgs::DiagnosticStatus;
 use crate::ros::msg::{geometry_msgs, nav_msgs, rosgraph_msgs, sensor_msgs, tf2_msgs};
 use crate::ros::nav as navmsg;
 use crate::ros::node::Node;
@@ -218,6 +220,27 @@ impl Io {
     }
 }
 
+impl Io {
+    /// Messages each reliable publisher dropped because a subscriber had not acknowledged
+    /// the earlier ones in time: (topic, status key, count).
+    fn dropped(&self) -> [(&'static str, &'static str, u64); 4] {
+        [
+            (
+                "camera/image_raw",
+                "image_raw_dropped",
+                self.image.dropped(),
+            ),
+            (
+                "camera/camera_info",
+                "camera_info_dropped",
+                self.info.dropped(),
+            ),
+            ("scan", "scan_dropped", self.scan.dropped()),
+            ("odom", "odom_dropped", self.odom.dropped()),
+        ]
+    }
+}
+
 /// The simulator as a node: [`NodeTask`] for sim_node.
 pub struct SimNode {
     s: ValidSimParams,
@@ -323,19 +346,36 @@ impl NodeTask for SimNode {
         Ok(())
     }
 
+    /// The simulator's own status, once a wall second (the ground truth goes out once a
+    /// simulated second from [`SimNode::publish`]): where the run is, and the messages its
+    /// reliable publishers dropped. The runner adds `unknown_parameters` to it, as it does
+    /// for every node.
+    fn status(&self, cx: &Context) -> Option<DiagnosticStatus> {
+        let s = &self.s;
+        let mut b = StatusBuilder::new(
+            format!("{}: simulator", cx.node.name()),
+            Level::Ok,
+            format!("step {} at {:.3} s", self.step, self.sim.time()),
+        )
+        .hardware_id("simulator")
+        .with("world", &s.world)
+        .with("step", self.step)
+        .with("sim_time", format!("{:.3}", self.sim.time()))
+        .with("sim_speed", s.sim_speed)
+        .with("lockstep", s.lockstep);
+        for (_, key, n) in self.io.dropped() {
+            b = b.with(key, n);
+        }
+        Some(b.build())
+    }
+
     fn stop(&mut self, cx: &mut Context) {
         // Reliable publishers drop what a subscriber did not acknowledge in time: say so.
-        let io = &self.io;
-        let dropped = [
-            ("camera/image_raw", io.image.dropped()),
-            ("camera/camera_info", io.info.dropped()),
-            ("scan", io.scan.dropped()),
-            ("odom", io.odom.dropped()),
-        ];
+        let dropped = self.io.dropped();
         let lost: Vec<String> = dropped
             .iter()
-            .filter(|(_, n)| *n > 0)
-            .map(|(t, n)| format!("{t} {n}"))
+            .filter(|(_, _, n)| *n > 0)
+            .map(|(topic, _, n)| format!("{topic} {n}"))
             .collect();
         if !lost.is_empty() {
             cx.node.warn(format!(
