@@ -1,6 +1,7 @@
 """An external ROS 2 simulator as a user would write one, on the genuine rclpy of ROS 2 Jazzy
 (run it with the venv's python: support::ros2_command), for tests/ros2/ext_sim.rs and
-tests/ros_tools/clock_mismatch.rs. The ROS 2 twin of ext_sim_ros1.py.
+tests/ros_tools/clock_mismatch.rs. The ROS 2 twin of ext_sim_ros1.py; the stepping, the
+stalled laser and the latency queue are ext_sim_core.py's.
 
 A differential-drive robot (a disc of radius 0.25 m) in a closed square room, stepped in
 simulated time (5 ms steps) and paced against the wall clock at SPEED times real time. One
@@ -40,16 +41,11 @@ Prints one JSON object per line on stdout:
   {"event": "diag", ...}                           one status of a /diagnostics message
   {"event": "state", ...}                          every 0.5 s of wall time
   {"event": "summary", ...}                        at the end
-argv: SPEED, STALL (a path), DURATION (wall seconds), LATENCY ("MIN-MAX" in ms of wall time,
-uniform, fixed seed; default 0-0), CLOCK ("sim", default, or "wall"), CAMERA_HZ (default 10).
-Ends on SIGINT or after DURATION."""
+argv: ext_sim_core.py's, then CAMERA_HZ (default 10)."""
+
 import array
-import collections
-import json
 import math
 import os
-import random
-import signal
 import sys
 import threading
 import time
@@ -66,53 +62,17 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, LaserScan
 
-speed, stall_file, duration = float(sys.argv[1]), sys.argv[2], float(sys.argv[3])
-LATENCY = sys.argv[4] if len(sys.argv) > 4 else "0-0"
-LAT_MIN, LAT_MAX = (float(v) / 1000.0 for v in LATENCY.split("-"))
-CLOCK = sys.argv[5] if len(sys.argv) > 5 else "sim"
-CAMERA_HZ = float(sys.argv[6]) if len(sys.argv) > 6 else 10.0
-DT = 0.005          # physics step, s of sim time
-DT_NS = 5000000     # the same in ns: stamps from integers, never rounded back a second
-CLOCK_EVERY = 2     # 100 Hz
-ODOM_EVERY = 4      # 50 Hz
-SCAN_EVERY = 5      # 40 Hz
+import ext_sim_core as core
+from ext_sim_core import BEAMS, DT, SCAN_EVERY, emit
+
+ARGS = core.Args(sys.argv)
+CAMERA_HZ = float(ARGS.extra[0]) if ARGS.extra else 10.0
 CAMERA_EVERY = max(1, round(1.0 / (CAMERA_HZ * DT)))
-BEAMS = 1081
 HALF = 3.0          # the room: walls at x, y = +-HALF, m
 RADIUS = 0.25       # the robot's disc, m (safety_node's default robot_radius)
 LASER_X = 0.2       # the laser ahead of the centre, m (safety_node's default laser_pose)
 W, H = 640, 480     # the camera
 FOV = math.radians(60.0)
-
-lock = threading.Lock()
-cmd = {"v": 0.0, "w": 0.0, "count": 0, "wall": None}
-listeners = []  # callbacks on each /cmd_vel, under lock
-
-
-out_lock = threading.Lock()
-
-
-def emit(obj):
-    with out_lock:
-        sys.stdout.write(json.dumps(obj) + "\n")
-        sys.stdout.flush()
-
-
-def on_cmd(m):
-    with lock:
-        cmd["v"], cmd["w"] = m.linear.x, m.angular.z
-        cmd["count"] += 1
-        cmd["wall"] = time.time()
-        for f in listeners:
-            f(m.linear.x, m.angular.z)
-
-
-def on_diag(m):
-    for s in m.status:
-        emit({"event": "diag", "wall": time.time() - wall0, "t": time.time(), "name": s.name,
-              "level": int.from_bytes(s.level, "little") if isinstance(s.level, bytes)
-              else int(s.level),
-              "message": s.message, "values": {kv.key: kv.value for kv in s.values}})
 
 
 def to_time(ns):
@@ -120,10 +80,13 @@ def to_time(ns):
     return Time(sec=sec, nanosec=nsec)
 
 
-def stamp_of(step):
-    if CLOCK == "wall":
-        return to_time(time.time_ns())
-    return to_time(step * DT_NS)
+def on_diag(m):
+    for s in m.status:
+        emit({"event": "diag", "wall": time.time() - ext.wall0, "t": time.time(),
+              "name": s.name,
+              "level": int.from_bytes(s.level, "little") if isinstance(s.level, bytes)
+              else int(s.level),
+              "message": s.message, "values": {kv.key: kv.value for kv in s.values}})
 
 
 def ray_box(px, py, angles):
@@ -135,40 +98,6 @@ def ray_box(px, py, angles):
     hit_x = tx < ty
     return np.minimum(tx, ty), hit_x, c, s
 
-
-rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-node = rclpy.create_node("ext_sim")
-bridge = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                    depth=10, durability=DurabilityPolicy.VOLATILE)
-clock_pub = node.create_publisher(Clock, "/clock", bridge) if CLOCK == "sim" else None
-odom_pub = node.create_publisher(Odometry, "/odom", bridge)
-scan_pub = node.create_publisher(LaserScan, "/scan", bridge)
-image_pub = node.create_publisher(Image, "/camera/image_raw", bridge)
-node.create_subscription(Twist, "/cmd_vel", on_cmd, bridge)
-node.create_subscription(DiagnosticArray, "/diagnostics", on_diag,
-                         QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
-                                    history=HistoryPolicy.KEEP_LAST, depth=100))
-
-
-def graph_thread():
-    # When each node's /diagnostics publisher is discovered: statuses it sent before are lost
-    # (volatile), so a listener can only time a node's status from then.
-    known = set()
-    while True:
-        for info in node.get_publishers_info_by_topic("/diagnostics"):
-            name = info.node_namespace.rstrip("/") + "/" + info.node_name
-            if name not in known:
-                known.add(name)
-                emit({"event": "diag_publisher", "node": name, "t": time.time()})
-        time.sleep(0.02)
-
-
-executor = SingleThreadedExecutor()
-executor.add_node(node)
-threading.Thread(target=executor.spin, daemon=True).start()
-threading.Thread(target=graph_thread, daemon=True).start()
-wall0 = time.time()
-emit({"event": "ready"})
 
 ANGLE_MIN, ANGLE_MAX = -0.75 * math.pi, 0.75 * math.pi
 BEAM_ANGLES = np.linspace(ANGLE_MIN, ANGLE_MAX, BEAMS)
@@ -221,194 +150,108 @@ def make_image(x, y, th, stamp):
     return m
 
 
-odom = Odometry()
-odom.header.frame_id = "odom"
-odom.child_frame_id = "base_link"
 
-x = y = th = 0.0
-travelled = 0.0
-step = 0
-sim = 0.0
-scans = images = 0
-contacts = 0
-in_contact = False
-min_clearance = math.inf
-max_lag = 0.0
-last_scan = None        # (wall, sim, travelled) when the last scan was published
-stall = None            # the stall under way
-next_state = wall0
-reported_cmd = False
-last_odom_wall = None
-max_odom_gap = 0.0      # the longest wall time between two odometry messages, s
-v = w = 0.0
-matched = {"/scan": scan_pub, "/camera/image_raw": image_pub}  # None once reported
+class Ros2(core.Hooks):
+    def __init__(self, node):
+        bridge = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
+                            history=HistoryPolicy.KEEP_LAST, depth=10,
+                            durability=DurabilityPolicy.VOLATILE)
+        self.clock_pub = (node.create_publisher(Clock, "/clock", bridge)
+                          if ARGS.clock == "sim" else None)
+        self.odom_pub = node.create_publisher(Odometry, "/odom", bridge)
+        self.scan_pub = node.create_publisher(LaserScan, "/scan", bridge)
+        self.image_pub = node.create_publisher(Image, "/camera/image_raw", bridge)
+        self.odom = Odometry()
+        self.odom.header.frame_id = "odom"
+        self.odom.child_frame_id = "base_link"
+        self.matched = {"/scan": self.scan_pub, "/camera/image_raw": self.image_pub}
+        self.contacts = 0
+        self.in_contact = False
+        self.min_clearance = math.inf
+        self.images = self.images_skipped = 0
+        self.camera_cv = threading.Condition()
+        self.camera_job = None      # the pose and stamp of the next frame to render
+        threading.Thread(target=self.camera_thread, daemon=True).start()
+
+    def camera_thread(self):
+        # Renders and publishes frames off the physics loop, as a simulator's camera sensor
+        # does: a 921,600-byte frame is milliseconds of numpy and DDS work.
+        while True:
+            with self.camera_cv:
+                while self.camera_job is None:
+                    self.camera_cv.wait(0.1)
+                job, self.camera_job = self.camera_job, None
+            self.image_pub.publish(make_image(*job))
+            self.images += 1
+
+    def publish_clock(self, ns):
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(clock=to_time(ns)))
+
+    def publish_odom(self, ns, sim):
+        core.fill_odom(self.odom, to_time(ns), sim)
+        self.odom_pub.publish(self.odom)
+
+    def after_move(self, sim):
+        clearance = HALF - max(abs(sim.x), abs(sim.y)) - RADIUS
+        self.min_clearance = min(self.min_clearance, clearance)
+        if clearance < 0.0 and not self.in_contact:
+            self.contacts += 1
+            emit({"event": "contact", "sim": sim.sim, "x": sim.x, "y": sim.y, "th": sim.th,
+                  "v": sim.v})
+        self.in_contact = clearance < 0.0
+
+    def every_step(self, ns, sim):
+        for topic, pub in [(n, p) for n, p in self.matched.items() if p is not None]:
+            if pub.get_subscription_count() > 0:
+                emit({"event": "matched", "topic": topic, "t": time.time(), "sim": sim.sim})
+                self.matched[topic] = None
+        if sim.step % CAMERA_EVERY == 0:
+            with self.camera_cv:
+                if self.camera_job is not None:
+                    self.images_skipped += 1  # the camera thread is still on the last frame
+                self.camera_job = (sim.x, sim.y, sim.th, to_time(ns))
+                self.camera_cv.notify()
+
+    def make_scan(self, ns, sim):
+        return make_scan(sim.x, sim.y, sim.th, to_time(ns))
+
+    def publish_scan(self, msg):
+        self.scan_pub.publish(msg)
+
+    def extra(self):
+        return {"images": self.images, "images_skipped": self.images_skipped,
+                "contacts": self.contacts, "min_clearance": self.min_clearance}
 
 
-def stall_listener(lv, lw):
-    # Under lock: the first zero command once the last scan before the stall is out (none in
-    # flight) is the stop; it is timed from that scan.
-    s = stall
-    if s is None:
-        return
-    if s["stopped"] is None and lv == 0.0 and lw == 0.0 and not sensor_queue:
-        s["stopped"] = {"wall": time.time(), "sim": sim, "travelled": travelled,
-                        "last_scan": last_scan}
-    elif s["stopped"] is not None and (lv != 0.0 or lw != 0.0):
-        s["moved_after_stop"] += 1
-
-
-listeners.append(stall_listener)
-rng = random.Random(7)
-sensor_queue = collections.deque()
-sensor_cv = threading.Condition()
-scan_times = collections.deque(maxlen=400)  # wall times of published scans
-
-
-def sensor_thread():
-    global last_scan
-    # Publishes each scan when its latency has passed, as a simulator's sensor thread does.
+def graph_thread(node):
+    # When each node's /diagnostics publisher is discovered: statuses it sent before are lost
+    # (volatile), so a listener can only time a node's status from then.
+    known = set()
     while True:
-        with sensor_cv:
-            while not sensor_queue:
-                sensor_cv.wait(0.1)
-            due, m = sensor_queue[0]
-            wait = due - time.time()
-            if wait > 0:
-                sensor_cv.wait(wait)
-                continue
-        scan_pub.publish(m)
-        with lock:
-            last_scan = (time.time(), sim, travelled)
-            scan_times.append(last_scan[0])
-            sensor_queue.popleft()
+        for info in node.get_publishers_info_by_topic("/diagnostics"):
+            name = info.node_namespace.rstrip("/") + "/" + info.node_name
+            if name not in known:
+                known.add(name)
+                emit({"event": "diag_publisher", "node": name, "t": time.time()})
+        time.sleep(0.02)
 
 
-camera_cv = threading.Condition()
-camera_job = [None]     # the pose and stamp of the next frame to render
-images_skipped = 0
-
-
-def camera_thread():
-    global images
-    # Renders and publishes frames off the physics loop, as a simulator's camera sensor
-    # does: a 921,600-byte frame is milliseconds of numpy and DDS work.
-    while True:
-        with camera_cv:
-            while camera_job[0] is None:
-                camera_cv.wait(0.1)
-            job, camera_job[0] = camera_job[0], None
-        image_pub.publish(make_image(*job))
-        images += 1
-
-
-threading.Thread(target=sensor_thread, daemon=True).start()
-threading.Thread(target=camera_thread, daemon=True).start()
-stop = threading.Event()
-signal.signal(signal.SIGINT, lambda *_: stop.set())
-signal.signal(signal.SIGTERM, lambda *_: stop.set())
-while not stop.is_set() and time.time() - wall0 < duration:
-    # Pace: sim time runs SPEED times faster than the wall clock; late steps catch up.
-    target = wall0 + sim / speed
-    now = time.time()
-    if target > now + 0.002:
-        time.sleep(target - now)
-    elif target < now:
-        max_lag = max(max_lag, now - target)
-    with lock:
-        if cmd["v"] >= 0.25 > v:
-            emit({"event": "moving", "sim": sim})
-        v, w = cmd["v"], cmd["w"]
-    x += v * math.cos(th) * DT
-    y += v * math.sin(th) * DT
-    th += w * DT
-    travelled += abs(v) * DT
-    step += 1
-    sim = step * DT
-    clearance = HALF - max(abs(x), abs(y)) - RADIUS
-    min_clearance = min(min_clearance, clearance)
-    if clearance < 0.0 and not in_contact:
-        contacts += 1
-        emit({"event": "contact", "sim": sim, "x": x, "y": y, "th": th, "v": v})
-    in_contact = clearance < 0.0
-    stamp = stamp_of(step)
-    if clock_pub is not None and step % CLOCK_EVERY == 0:
-        clock_pub.publish(Clock(clock=stamp))
-    if step % ODOM_EVERY == 0:
-        odom.header.stamp = stamp
-        odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
-        odom.pose.pose.orientation.z = math.sin(th / 2.0)
-        odom.pose.pose.orientation.w = math.cos(th / 2.0)
-        odom.twist.twist.linear.x, odom.twist.twist.angular.z = v, w
-        odom_pub.publish(odom)
-        t_odom = time.time()
-        if last_odom_wall is not None:
-            max_odom_gap = max(max_odom_gap, t_odom - last_odom_wall)
-        last_odom_wall = t_odom
-    for topic, pub in ((n, p) for n, p in matched.items() if p is not None):
-        if pub.get_subscription_count() > 0:
-            emit({"event": "matched", "topic": topic, "t": time.time(), "sim": sim})
-            matched[topic] = None
-    if step % CAMERA_EVERY == 0:
-        with camera_cv:
-            if camera_job[0] is not None:
-                images_skipped += 1  # the camera thread is still on the last frame
-            camera_job[0] = (x, y, th, stamp)
-            camera_cv.notify()
-    if step % SCAN_EVERY == 0:
-        stalled = os.path.exists(stall_file)
-        started = None
-        with lock:
-            if stalled and stall is None:
-                stall = {"wall": time.time(), "sim": sim, "stopped": None,
-                         "moved_after_stop": 0}
-                started = stall
-            elif not stalled and stall is not None:
-                s, stall = stall, None
-                st = s["stopped"]
-                emit({"event": "resume", "wall_stall": time.time() - s["wall"],
-                      "sim_stall": sim - s["sim"], "stopped": st is not None,
-                      "travelled_during_stall":
-                          travelled - st["last_scan"][2] if st else None,
-                      "moved_after_stop": s["moved_after_stop"]})
-        if stalled:
-            if started is not None:
-                emit({"event": "stall", "sim": sim, "v": v, "w": w})
-        else:
-            m = make_scan(x, y, th, stamp)
-            due = time.time() + rng.uniform(LAT_MIN, LAT_MAX)
-            with sensor_cv:
-                # In order: never before the scan ahead of it.
-                due = max(due, sensor_queue[-1][0]) if sensor_queue else due
-                sensor_queue.append((due, m))
-                sensor_cv.notify()
-            scans += 1
-    with lock:
-        s = stall
-        if s is not None and s["stopped"] is not None and not s.get("told"):
-            s["told"] = True
-            st = s["stopped"]
-            ls = st["last_scan"]
-            emit({"event": "stall_stopped", "wall_delay": st["wall"] - ls[0],
-                  "sim_delay": st["sim"] - ls[1],
-                  "travelled": st["travelled"] - ls[2], "last_scan_sim": ls[1],
-                  "sim": st["sim"]})
-        if not reported_cmd and cmd["count"] > 0:
-            reported_cmd = True
-            emit({"event": "cmd", "sim": sim})
-    if time.time() >= next_state:
-        next_state += 0.5
-        with lock:
-            recent = list(scan_times)
-        rate = ((len(recent) - 1) / (recent[-1] - recent[0])
-                if len(recent) > 1 and recent[-1] > recent[0] else None)
-        emit({"event": "state", "sim": sim, "wall": time.time() - wall0, "x": x, "y": y,
-              "th": th, "v": v, "w": w, "travelled": travelled, "scans": scans,
-              "images": images, "images_skipped": images_skipped, "scan_rate": rate,
-              "max_odom_gap": max_odom_gap, "contacts": contacts,
-              "min_clearance": min_clearance, "max_lag": max_lag})
-emit({"event": "summary", "sim": sim, "wall": time.time() - wall0, "travelled": travelled,
-      "scans": scans, "images": images, "images_skipped": images_skipped,
-      "max_odom_gap": max_odom_gap, "cmds": cmd["count"], "contacts": contacts,
-      "min_clearance": min_clearance, "max_lag": max_lag})
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+node = rclpy.create_node("ext_sim")
+ext = core.ExtSim(ARGS, Ros2(node))
+bridge = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                    depth=10, durability=DurabilityPolicy.VOLATILE)
+node.create_subscription(Twist, "/cmd_vel", lambda m: ext.on_cmd(m.linear.x, m.angular.z),
+                         bridge)
+node.create_subscription(DiagnosticArray, "/diagnostics", on_diag,
+                         QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
+                                    history=HistoryPolicy.KEEP_LAST, depth=100))
+executor = SingleThreadedExecutor()
+executor.add_node(node)
+threading.Thread(target=executor.spin, daemon=True).start()
+threading.Thread(target=graph_thread, args=(node,), daemon=True).start()
+emit({"event": "ready"})
+ext.run()
 # rclpy's threads are cut short on purpose: nothing is left to flush.
 os._exit(0)

@@ -98,12 +98,7 @@ pub fn isolated(
     envs: &[(&str, &OsStr)],
     body: impl FnOnce(),
 ) -> Side {
-    if inside() {
-        body();
-        return Side::Inside;
-    }
-    let _shared = MACHINE.read().unwrap_or_else(|e| e.into_inner());
-    rerun(how, timeout, envs)
+    isolate(how, false, timeout, envs, body)
 }
 
 /// [`isolated`], with no other isolated test of the binary running meanwhile: for tests
@@ -114,11 +109,33 @@ pub fn isolated_alone(
     envs: &[(&str, &OsStr)],
     body: impl FnOnce(),
 ) -> Side {
+    isolate(how, true, timeout, envs, body)
+}
+
+/// [`isolated`] (`alone` false) or [`isolated_alone`].
+fn isolate(
+    how: Isolation,
+    alone: bool,
+    timeout: Duration,
+    envs: &[(&str, &OsStr)],
+    body: impl FnOnce(),
+) -> Side {
     if inside() {
         body();
         return Side::Inside;
     }
-    let _alone = MACHINE.write().unwrap_or_else(|e| e.into_inner());
+    // Held for the re-run: a read guard shares the machine, the write guard has it alone.
+    let (_shared, _alone) = if alone {
+        (
+            None,
+            Some(MACHINE.write().unwrap_or_else(|e| e.into_inner())),
+        )
+    } else {
+        (
+            Some(MACHINE.read().unwrap_or_else(|e| e.into_inner())),
+            None,
+        )
+    };
     rerun(how, timeout, envs)
 }
 
