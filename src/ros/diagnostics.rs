@@ -62,6 +62,9 @@ impl StatusBuilder {
 
     /// Adds `key` = `value` (formatted with `Display`). Keys are snake_case, as the nodes'
     /// parameter names are: a key reads the same in `rostopic echo`, in a test and in code.
+    /// A counter of input set aside names the input first and its fate after
+    /// (`images_dropped`, `scans_rejected_out_of_order`, `frames_invalid`), so one node's
+    /// counters sort together.
     pub fn with(mut self, key: &str, value: impl Display) -> Self {
         self.status.values.push(KeyValue {
             key: key.to_string(),

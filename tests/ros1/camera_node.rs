@@ -122,8 +122,8 @@ fn ros1_image_sequence_plugged_in_late_plays_every_frame() {
     peer.pump(Duration::from_millis(500));
     let played = t0.elapsed();
     assert_eq!(d["values"]["frames"], N.to_string(), "{d}");
-    assert_eq!(d["values"]["dropped_frames"], "0", "{d}");
-    assert_eq!(d["values"]["invalid_frames"], "0", "{d}");
+    assert_eq!(d["values"]["frames_dropped"], "0", "{d}");
+    assert_eq!(d["values"]["frames_invalid"], "0", "{d}");
     assert_eq!(d["values"]["opens"], "1", "{d}");
     let stamps = check_images(&peer, 0, N, 0, "test_camera", 0);
     let info = peer.events("info")[0].clone();
@@ -187,8 +187,8 @@ fn ros1_video_file_every_frame_after_connection() {
     );
     peer.pump(Duration::from_millis(500));
     assert_eq!(d["values"]["frames"], N.to_string(), "{d}");
-    assert_eq!(d["values"]["dropped_frames"], "0", "{d}");
-    assert_eq!(d["values"]["invalid_frames"], "0", "{d}");
+    assert_eq!(d["values"]["frames_dropped"], "0", "{d}");
+    assert_eq!(d["values"]["frames_invalid"], "0", "{d}");
     // Frames published before rospy had connected are not delivered (no latching on an
     // image topic): the rest must all arrive.
     let images = peer.events("image");

@@ -116,8 +116,8 @@ fn hokuyo_node_publishes_and_survives_a_device_restart() {
         diag.contains("UTM-30LX"),
         "device identity missing:\n{diag}"
     );
-    assert!(diag.contains("dropped_scans"), "{diag}");
-    assert!(diag.contains("corrupted_scans"), "{diag}");
+    assert!(diag.contains("scans_dropped"), "{diag}");
+    assert!(diag.contains("scans_corrupted"), "{diag}");
 
     // The device goes away: the node stays up.
     drop(emu);

@@ -112,8 +112,8 @@ fn inside_namespace() {
     });
     p.pump(Duration::from_millis(1000));
     assert_eq!(d["values"]["frames"], N.to_string(), "{d}");
-    assert_eq!(d["values"]["dropped_frames"], "0", "{d}");
-    assert_eq!(d["values"]["invalid_frames"], "0", "{d}");
+    assert_eq!(d["values"]["frames_dropped"], "0", "{d}");
+    assert_eq!(d["values"]["frames_invalid"], "0", "{d}");
     // Frames published before discovery matched the peer are not delivered (volatile
     // durability, as for any ROS 2 sensor topic): all later ones must arrive.
     let first = first_index(&p);

@@ -234,7 +234,7 @@ fn inside_namespace() {
     );
     assert_eq!(d["values"]["serial"], "EMU30LX0001", "{d}");
     assert_eq!(d["hardware_id"], "EMU30LX0001", "{d}");
-    assert_eq!(d["values"]["corrupted_scans"], "0", "{d}");
+    assert_eq!(d["values"]["scans_corrupted"], "0", "{d}");
 
     // The device goes away: the node stays up and says so.
     emu.stop();

@@ -66,6 +66,24 @@ fn ros2_cli(venv: &Path, dir: &Path, args: &[&str]) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
+/// `ros2 topic info -v TOPIC`. The CLI is a new participant each time: it can learn of an
+/// endpoint before the ros_discovery_info that names its node (the rclpy peer's, as often
+/// as ours), so an answer with an unnamed endpoint is asked again, 5 times 1 s apart, and
+/// the last answer is returned for the test to judge.
+fn topic_info(venv: &Path, dir: &Path, topic: &str) -> String {
+    let mut info = String::new();
+    for attempt in 0..5 {
+        if attempt > 0 {
+            std::thread::sleep(Duration::from_secs(1));
+        }
+        info = ros2_cli(venv, dir, &["topic", "info", "-v", topic]);
+        if !info.contains("_NODE_NAME_UNKNOWN_") {
+            break;
+        }
+    }
+    info
+}
+
 /// CPU seconds (user + system) process `pid` has used so far, from /proc.
 fn cpu_seconds(pid: u32) -> f64 {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
@@ -224,7 +242,7 @@ fn every_topic_inside() {
         ),
     ];
     for (topic, endpoints) in expect {
-        let info = ros2_cli(&venv, d, &["topic", "info", "-v", topic]);
+        let info = topic_info(&venv, d, topic);
         println!("ros2 topic info -v {topic}:\n{info}");
         assert!(
             !info.contains("_NODE_NAME_UNKNOWN_"),

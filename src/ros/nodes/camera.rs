@@ -395,8 +395,8 @@ fn status(node: &Node, driver: &CameraDriver) -> DiagnosticStatus {
         .with("state", format!("{:?}", driver.state()))
         .with("source", driver.describe())
         .with("frames", s.frames)
-        .with("dropped_frames", s.dropped)
-        .with("invalid_frames", s.invalid)
+        .with("frames_dropped", s.dropped)
+        .with("frames_invalid", s.invalid)
         .with("opens", s.opens)
         .with("open_failures", s.open_failures)
         .with("lost", s.lost);
