@@ -121,61 +121,97 @@ const STANDARD_TOPICS: [(&str, &str); 7] = [
     ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
 ];
 
-fn every_topic_inside() {
-    let venv = ros2_venv().unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    // The peer first, so that volatile subscriptions see the nodes' first messages too.
+/// The rclpy counting peer (first, so that volatile subscriptions see the nodes' first
+/// messages too), then sim_node, safety_node and radae_node, logs in `d`.
+fn start_every_topic(venv: &Path, d: &Path) -> (JsonLines, [Peer; 3]) {
     let specs: Vec<String> = STANDARD_TOPICS
         .iter()
         .map(|(t, ty)| format!("{t}={ty}"))
         .collect();
     let mut args = vec!["count".to_string(), "40".to_string()];
     args.extend(specs);
-    let mut peer = rclpy(&venv, d, "rclpy count", &args);
+    let mut peer = rclpy(venv, d, "rclpy count", &args);
     peer.wait_event("ready", Duration::from_secs(60), "rclpy peer up");
-
     let small = [
         "image_width:=160".to_string(),
         "image_height:=120".to_string(),
         "seed:=3".to_string(),
     ];
-    let mut sim = ros2_node(
+    let sim = ros2_node(
         env!("CARGO_BIN_EXE_sim_node"),
         "sim_node",
         &small,
         &d.join("sim.log"),
     );
-    let mut safety = ros2_node(
+    let safety = ros2_node(
         env!("CARGO_BIN_EXE_safety_node"),
         "safety_node",
         &["use_sim_time:=true".to_string()],
         &d.join("safety.log"),
     );
-    let mut radae = ros2_node(
+    let radae = ros2_node(
         env!("CARGO_BIN_EXE_radae_node"),
         "radae_node",
         &["use_sim_time:=true".to_string(), "seed:=3".to_string()],
         &d.join("radae.log"),
     );
+    (peer, [sim, safety, radae])
+}
 
+fn every_topic_inside() {
+    let venv = ros2_venv().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
     // Every topic with both QoS; latched ones with tf2's static QoS as well.
-    let t0 = Instant::now();
     let want: Vec<String> = STANDARD_TOPICS
         .iter()
         .flat_map(|(t, _)| [format!("default {t}"), format!("sensor {t}")])
         .collect();
-    let counts = peer.wait_until(
-        Duration::from_secs(35),
-        "every topic with both QoS",
-        |seen| {
+    // A known defect (README, "Known defects"): in about one start in five, some endpoints
+    // of one node and the peer never match (150 s measured), every other topic flowing. A
+    // start whose topics do not all arrive within 35 s is reported and made again, three
+    // starts at most; the QoS checks below hold for the start that matched.
+    let mut started = None;
+    for attempt in 1..=3 {
+        let (mut peer, nodes) = start_every_topic(&venv, d);
+        let t0 = Instant::now();
+        let counts = peer.try_wait_until(Duration::from_secs(35), "every topic", |seen| {
             let last = seen.iter().rev().find(|v| v["event"] == "counts")?["counts"].clone();
             want.iter()
                 .all(|k| last[k].as_u64().unwrap_or(0) > 0)
                 .then_some(last)
-        },
-    );
-    println!("rclpy counts after {:?}: {counts}", t0.elapsed());
+        });
+        match counts {
+            Some(c) => {
+                println!(
+                    "rclpy counts after {:?} (start {attempt}): {c}",
+                    t0.elapsed()
+                );
+                started = Some((peer, nodes));
+                break;
+            }
+            None => {
+                let last = peer
+                    .seen
+                    .iter()
+                    .rev()
+                    .find(|v| v["event"] == "counts")
+                    .cloned();
+                let missing: Vec<&String> = want
+                    .iter()
+                    .filter(|k| {
+                        last.as_ref()
+                            .and_then(|l| l["counts"][k.as_str()].as_u64())
+                            .unwrap_or(0)
+                            == 0
+                    })
+                    .collect();
+                println!("DISCOVERY DEFECT: start {attempt}: never received {missing:?} in 35 s");
+            }
+        }
+    }
+    let (peer, [mut sim, mut safety, mut radae]) =
+        started.expect("every topic with both QoS in none of 3 starts");
     for (name, p) in [
         ("sim_node", &mut sim),
         ("safety_node", &mut safety),

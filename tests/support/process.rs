@@ -252,22 +252,39 @@ impl JsonLines {
         what: &str,
         done: impl Fn(&[serde_json::Value]) -> Option<T>,
     ) -> T {
+        self.try_wait_until(timeout, what, done).unwrap_or_else(|| {
+            panic!(
+                "{what}: not within {timeout:?} ({} lines from {}, the last: {})",
+                self.seen.len(),
+                self.peer.name,
+                self.seen
+                    .last()
+                    .map_or("none".to_string(), |v| v.to_string())
+            )
+        })
+    }
+
+    /// [`JsonLines::wait_until`], giving `None` when `timeout` passes (the peer exiting is
+    /// still a failure).
+    pub fn try_wait_until<T>(
+        &mut self,
+        timeout: Duration,
+        what: &str,
+        done: impl Fn(&[serde_json::Value]) -> Option<T>,
+    ) -> Option<T> {
         let end = Instant::now() + timeout;
         loop {
             if let Some(v) = done(&self.seen) {
-                return v;
+                return Some(v);
             }
             assert!(
                 !self.peer.exited() || self.rx_pending(),
                 "{}: exited while waiting for {what}",
                 self.peer.name
             );
-            assert!(
-                Instant::now() < end,
-                "{what}: not within {timeout:?} ({} lines from {})",
-                self.seen.len(),
-                self.peer.name
-            );
+            if Instant::now() >= end {
+                return None;
+            }
             self.pump(Duration::from_millis(100));
         }
     }
