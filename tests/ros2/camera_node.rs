@@ -15,7 +15,6 @@
 use crate::support::camera_frames::*;
 use crate::support::*;
 use serde_json::Value;
-use std::fs::File;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -29,22 +28,6 @@ fn ros2_camera_node_video_and_late_sequence() {
         &[],
         inside_namespace,
     );
-}
-
-/// camera_node on ROS 2, named `name`, with `params`, its log (stdout and stderr) in `log`.
-fn camera_node(name: &str, params: &[String], log: &Path) -> Peer {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_camera_node"));
-    cmd.env("ROS_VERSION", "2")
-        .env("OPENCV_LOG_LEVEL", "ERROR")
-        .args(["--ros-args", "-r", &format!("__node:={name}")]);
-    for p in params {
-        cmd.args(["-p", p]);
-    }
-    let file = File::create(log).unwrap();
-    cmd.stdin(Stdio::null())
-        .stdout(file.try_clone().unwrap())
-        .stderr(file);
-    Peer::spawn(name, &mut cmd)
 }
 
 /// The cyclonedds peer in camera mode, saving images under `out`, up.
@@ -93,7 +76,8 @@ fn inside_namespace() {
     let mut p = peer(&dir.path().join("video"));
     let log = dir.path().join("video.log");
     let t0 = Instant::now();
-    let node = camera_node(
+    let node = ros2_node_logged(
+        env!("CARGO_BIN_EXE_camera_node"),
         "camera_node",
         &[
             format!("file:={}", video.display()),
@@ -138,7 +122,8 @@ fn inside_namespace() {
     let seq = dir.path().join("seq");
     let mut p = peer(&dir.path().join("seq_got"));
     let log = dir.path().join("seq.log");
-    let mut node = camera_node(
+    let mut node = ros2_node_logged(
+        env!("CARGO_BIN_EXE_camera_node"),
         "camera_seq",
         &[
             format!("file:={}", seq.join("f%04d.png").display()),

@@ -25,29 +25,13 @@ use crate::support::*;
 use std::collections::BTreeSet;
 use std::fs::File;
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// Seconds of image delivery measured, after the warm-up.
 const WINDOW: f64 = 20.0;
 /// Seconds from the subscribers' first frame to the measured window (discovery settles).
 const WARMUP: f64 = 3.0;
-
-/// One of our nodes on ROS 2, its output in `log`.
-fn ros2_node(exe: &str, name: &str, params: &[String], log: &Path) -> Peer {
-    let mut cmd = Command::new(exe);
-    cmd.env("ROS_VERSION", "2")
-        .env("OPENCV_LOG_LEVEL", "ERROR")
-        .args(["--ros-args", "-r", &format!("__node:={name}")]);
-    for p in params {
-        cmd.args(["-p", p]);
-    }
-    let file = File::create(log).unwrap();
-    cmd.stdin(Stdio::null())
-        .stdout(file.try_clone().unwrap())
-        .stderr(file);
-    Peer::spawn(name, &mut cmd)
-}
 
 /// The rclpy peer in `mode` with `args`, stderr to `dir/<tag>.err`.
 fn rclpy(venv: &Path, dir: &Path, tag: &str, args: &[String]) -> JsonLines {
@@ -137,19 +121,19 @@ fn start_every_topic(venv: &Path, d: &Path) -> (JsonLines, [Peer; 3]) {
         "image_height:=120".to_string(),
         "seed:=3".to_string(),
     ];
-    let sim = ros2_node(
+    let sim = ros2_node_logged(
         env!("CARGO_BIN_EXE_sim_node"),
         "sim_node",
         &small,
         &d.join("sim.log"),
     );
-    let safety = ros2_node(
+    let safety = ros2_node_logged(
         env!("CARGO_BIN_EXE_safety_node"),
         "safety_node",
         &["use_sim_time:=true".to_string()],
         &d.join("safety.log"),
     );
-    let radae = ros2_node(
+    let radae = ros2_node_logged(
         env!("CARGO_BIN_EXE_radae_node"),
         "radae_node",
         &["use_sim_time:=true".to_string(), "seed:=3".to_string()],
@@ -555,7 +539,7 @@ fn sim_images_inside() {
         true,
         "sim_node 640x480 rgb8 10 Hz",
         &mut || {
-            let p = ros2_node(
+            let p = ros2_node_logged(
                 env!("CARGO_BIN_EXE_sim_node"),
                 "sim_node",
                 &[
@@ -703,7 +687,7 @@ fn camera_images_inside() {
         false,
         "camera_node 640x480 bgr8 30 Hz",
         &mut || {
-            let p = ros2_node(
+            let p = ros2_node_logged(
                 env!("CARGO_BIN_EXE_camera_node"),
                 "camera_node",
                 &[

@@ -133,6 +133,18 @@ pub fn ros2_node_command(
     cmd
 }
 
+/// [`ros2_node_command`] spawned with `params` and its output (stdout and stderr) in
+/// `log`; OpenCV's own logging (camera_node) is kept to errors.
+pub fn ros2_node_logged(exe: &str, name: &str, params: &[String], log: &Path) -> Peer {
+    let params: Vec<&str> = params.iter().map(String::as_str).collect();
+    let mut cmd = ros2_node_command(exe, name, None, &params);
+    let file = std::fs::File::create(log).unwrap();
+    cmd.env("OPENCV_LOG_LEVEL", "ERROR")
+        .stdout(file.try_clone().unwrap())
+        .stderr(file);
+    Peer::spawn(name, &mut cmd)
+}
+
 /// [`ros2_node_command`] spawned: its stderr into `log` (or the test's stderr without one),
 /// stdout discarded.
 pub fn ros2_node(
