@@ -118,6 +118,15 @@ fn get(venv: &Path, dir: &Path, node: &str, name: &str) -> String {
     text(&o).trim().to_string()
 }
 
+/// `ros2 param set NODE NAME VALUE`, whatever its answer.
+fn set(venv: &Path, dir: &Path, node: &str, name: &str, value: &str) -> Output {
+    ros2(
+        venv,
+        dir,
+        &["param", "set", node, name, value, "--no-daemon"],
+    )
+}
+
 /// `ros2 param dump NODE` into `dir/FILE`; the YAML text.
 fn dump(venv: &Path, dir: &Path, node: &str, file: &str) -> String {
     let o = ros2(venv, dir, &["param", "dump", node, "--no-daemon"]);
@@ -262,18 +271,7 @@ fn inside_namespace() {
     assert!(d.contains("Description: In-path beams"), "{d}");
 
     // set: refused with a reason on a read-only parameter; applied on a live one.
-    let o = ros2(
-        &venv,
-        dir,
-        &[
-            "param",
-            "set",
-            "/safety_node",
-            "stop_distance",
-            "0.5",
-            "--no-daemon",
-        ],
-    );
+    let o = set(&venv, dir, "/safety_node", "stop_distance", "0.5");
     let t = text(&o);
     assert!(
         t.contains("Setting parameter failed") && t.contains("read-only"),
@@ -283,18 +281,7 @@ fn inside_namespace() {
         get(&venv, dir, "/safety_node", "stop_distance"),
         "Double value is: 0.45"
     );
-    let o = ros2(
-        &venv,
-        dir,
-        &[
-            "param",
-            "set",
-            "/radae_node",
-            "selection.mu1",
-            "0.3",
-            "--no-daemon",
-        ],
-    );
+    let o = set(&venv, dir, "/radae_node", "selection.mu1", "0.3");
     assert!(
         text(&o).contains("Set parameter successful"),
         "{}",
@@ -304,18 +291,7 @@ fn inside_namespace() {
         get(&venv, dir, "/radae_node", "selection.mu1"),
         "Double value is: 0.3"
     );
-    let o = ros2(
-        &venv,
-        dir,
-        &[
-            "param",
-            "set",
-            "/radae_node",
-            "selection.mu1",
-            "1.5",
-            "--no-daemon",
-        ],
-    );
+    let o = set(&venv, dir, "/radae_node", "selection.mu1", "1.5");
     assert!(
         text(&o).contains("Setting parameter failed"),
         "{}",
